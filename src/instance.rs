@@ -1,0 +1,666 @@
+//! One FMU instance in safe Rust: the FMI 2.0 co-simulation state machine
+//! (which call is allowed in which phase), getters and setters by value
+//! reference, the communication step, saved states, and logging. The
+//! `extern "C"` layer in `ffi` only converts pointers and calls in here.
+
+use crate::model::{Dof, Outputs, Params, Plant};
+use crate::simulation::{Event, Simulation};
+use crate::state::{self, SavedState};
+use crate::variables::{slot, start_params, start_valve_command, Causality, Kind, Slot, Var, DEFAULT_TOLERANCE, LOG_CATEGORIES};
+
+/// Status of a call, as FMI knows it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Status {
+    Ok,
+    Warning,
+    Discard,
+    Error,
+    Fatal,
+}
+
+/// The phases of the FMI 2.0 co-simulation state machine.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    Instantiated,
+    InitializationMode,
+    StepComplete,
+    StepFailed,
+    Terminated,
+    Error,
+    Fatal,
+}
+
+impl Phase {
+    const fn bit(self) -> u8 {
+        1 << self as u8
+    }
+}
+
+const INSTANTIATED: u8 = Phase::Instantiated.bit();
+const INITIALIZATION: u8 = Phase::InitializationMode.bit();
+const STEP_COMPLETE: u8 = Phase::StepComplete.bit();
+const STEP_FAILED: u8 = Phase::StepFailed.bit();
+const TERMINATED: u8 = Phase::Terminated.bit();
+const ERROR: u8 = Phase::Error.bit();
+/// Every phase but Fatal.
+const ALIVE: u8 = INSTANTIATED | INITIALIZATION | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
+const READABLE: u8 = INITIALIZATION | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
+const STATUS_QUERY: u8 = STEP_COMPLETE | STEP_FAILED | TERMINATED;
+
+/// The FMI functions an instance answers, with the phases each is allowed in
+/// (the table of FMI 2.0 §4.2.4, as in the Reference FMUs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Call {
+    SetDebugLogging,
+    SetupExperiment,
+    EnterInitializationMode,
+    ExitInitializationMode,
+    Terminate,
+    Reset,
+    GetReal,
+    GetInteger,
+    GetBoolean,
+    GetString,
+    SetReal,
+    SetInteger,
+    SetBoolean,
+    SetString,
+    GetFmuState,
+    SetFmuState,
+    FreeFmuState,
+    SerializedFmuStateSize,
+    SerializeFmuState,
+    DeSerializeFmuState,
+    GetDirectionalDerivative,
+    SetRealInputDerivatives,
+    GetRealOutputDerivatives,
+    DoStep,
+    CancelStep,
+    GetStatus,
+}
+
+impl Call {
+    pub fn name(self) -> &'static str {
+        match self {
+            Call::SetDebugLogging => "fmi2SetDebugLogging",
+            Call::SetupExperiment => "fmi2SetupExperiment",
+            Call::EnterInitializationMode => "fmi2EnterInitializationMode",
+            Call::ExitInitializationMode => "fmi2ExitInitializationMode",
+            Call::Terminate => "fmi2Terminate",
+            Call::Reset => "fmi2Reset",
+            Call::GetReal => "fmi2GetReal",
+            Call::GetInteger => "fmi2GetInteger",
+            Call::GetBoolean => "fmi2GetBoolean",
+            Call::GetString => "fmi2GetString",
+            Call::SetReal => "fmi2SetReal",
+            Call::SetInteger => "fmi2SetInteger",
+            Call::SetBoolean => "fmi2SetBoolean",
+            Call::SetString => "fmi2SetString",
+            Call::GetFmuState => "fmi2GetFMUstate",
+            Call::SetFmuState => "fmi2SetFMUstate",
+            Call::FreeFmuState => "fmi2FreeFMUstate",
+            Call::SerializedFmuStateSize => "fmi2SerializedFMUstateSize",
+            Call::SerializeFmuState => "fmi2SerializeFMUstate",
+            Call::DeSerializeFmuState => "fmi2DeSerializeFMUstate",
+            Call::GetDirectionalDerivative => "fmi2GetDirectionalDerivative",
+            Call::SetRealInputDerivatives => "fmi2SetRealInputDerivatives",
+            Call::GetRealOutputDerivatives => "fmi2GetRealOutputDerivatives",
+            Call::DoStep => "fmi2DoStep",
+            Call::CancelStep => "fmi2CancelStep",
+            Call::GetStatus => "fmi2Get*Status",
+        }
+    }
+
+    fn allowed_in(self) -> u8 {
+        match self {
+            Call::SetDebugLogging | Call::Reset => ALIVE,
+            Call::SetupExperiment | Call::EnterInitializationMode => INSTANTIATED,
+            Call::ExitInitializationMode => INITIALIZATION,
+            Call::Terminate => STEP_COMPLETE | STEP_FAILED,
+            Call::GetReal | Call::GetInteger | Call::GetBoolean | Call::GetString => READABLE,
+            Call::SetReal => INSTANTIATED | INITIALIZATION | STEP_COMPLETE,
+            Call::SetInteger | Call::SetBoolean | Call::SetString => INSTANTIATED | INITIALIZATION | STEP_COMPLETE,
+            Call::GetFmuState
+            | Call::SetFmuState
+            | Call::FreeFmuState
+            | Call::SerializedFmuStateSize
+            | Call::SerializeFmuState
+            | Call::DeSerializeFmuState => ALIVE,
+            Call::GetDirectionalDerivative => READABLE,
+            Call::SetRealInputDerivatives => INSTANTIATED | INITIALIZATION | STEP_COMPLETE,
+            Call::GetRealOutputDerivatives => STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR,
+            Call::DoStep => STEP_COMPLETE,
+            // No step is ever in progress (doStep is synchronous).
+            Call::CancelStep => 0,
+            Call::GetStatus => STATUS_QUERY,
+        }
+    }
+}
+
+/// Where log messages go: the importer's callback, behind the `ffi` layer.
+pub trait Log {
+    fn log(&self, status: Status, category: &str, message: &str);
+}
+
+/// Log categories of the model description, by position.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Category {
+    Events = 0,
+    Warning = 1,
+    Error = 2,
+    SolverStatistics = 3,
+}
+
+/// What a call failed with: its status and, already logged, nothing more.
+pub type CallResult<T> = Result<T, Status>;
+
+fn dof_of(value: i32) -> Option<Dof> {
+    match value {
+        1 => Some(Dof::One),
+        2 => Some(Dof::Two),
+        _ => None,
+    }
+}
+
+/// Everything an FMU state holds: all of the instance but its name,
+/// callbacks and logging switches.
+#[derive(Clone, Copy, Debug)]
+pub struct Snapshot {
+    pub phase: Phase,
+    pub params: Params,
+    pub dof: i32,
+    pub valve_command: f64,
+    pub clamp_warned: bool,
+    pub tolerance: f64,
+    pub start_time: f64,
+    pub stop_time: Option<f64>,
+    pub last_successful_time: f64,
+    pub simulation: Option<Simulation>,
+}
+
+/// One instance of the FMU.
+pub struct Instance {
+    name: String,
+    log: Box<dyn Log>,
+    logging_on: bool,
+    categories: [bool; LOG_CATEGORIES.len()],
+    state: Snapshot,
+}
+
+impl std::fmt::Debug for Instance {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Instance").field("name", &self.name).field("state", &self.state).finish()
+    }
+}
+
+fn fresh_state() -> Snapshot {
+    let (params, dof) = start_params();
+    Snapshot {
+        phase: Phase::Instantiated,
+        params,
+        dof,
+        valve_command: start_valve_command(),
+        clamp_warned: false,
+        tolerance: DEFAULT_TOLERANCE,
+        start_time: 0.0,
+        stop_time: None,
+        last_successful_time: 0.0,
+        simulation: None,
+    }
+}
+
+impl Instance {
+    pub fn new(name: &str, log: Box<dyn Log>, logging_on: bool) -> Instance {
+        Instance {
+            name: name.to_owned(),
+            log,
+            logging_on,
+            categories: [true; LOG_CATEGORIES.len()],
+            state: fresh_state(),
+        }
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    pub fn phase(&self) -> Phase {
+        self.state.phase
+    }
+
+    /// Logs through the importer, if logging of the category is on. Errors
+    /// and warnings are always logged: an importer must learn why a call
+    /// failed.
+    pub fn log(&self, status: Status, category: Category, message: &str) {
+        let always = matches!(status, Status::Error | Status::Fatal | Status::Warning);
+        if always || (self.logging_on && self.categories[category as usize]) {
+            self.log.log(status, LOG_CATEGORIES[category as usize], message);
+        }
+    }
+
+    fn category_on(&self, category: Category) -> bool {
+        self.logging_on && self.categories[category as usize]
+    }
+
+    /// Logs an error, enters the Error phase and returns the status to answer.
+    pub fn fail(&mut self, call: Call, message: &str) -> Status {
+        self.log(Status::Error, Category::Error, &format!("{}: {message}", call.name()));
+        if self.state.phase != Phase::Fatal {
+            self.state.phase = Phase::Error;
+        }
+        Status::Error
+    }
+
+    /// A panic was caught: nothing about this instance can be trusted.
+    pub fn fatal(&mut self, call: &str, message: &str) {
+        self.state.phase = Phase::Fatal;
+        self.log(Status::Fatal, Category::Error, &format!("{call}: internal error: {message}"));
+    }
+
+    /// Checks the call against the phase table.
+    pub fn check(&mut self, call: Call) -> CallResult<()> {
+        if call.allowed_in() & self.state.phase.bit() != 0 {
+            return Ok(());
+        }
+        let phase = self.state.phase;
+        if phase == Phase::Fatal {
+            self.log(Status::Error, Category::Error, &format!("{}: the instance is in the Fatal state", call.name()));
+            return Err(Status::Error);
+        }
+        Err(self.fail(call, &format!("illegal call sequence: not allowed in the {phase:?} state")))
+    }
+
+    pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> CallResult<()> {
+        self.check(Call::SetDebugLogging)?;
+        let mut chosen = [categories.is_empty(); LOG_CATEGORIES.len()];
+        for name in categories {
+            match LOG_CATEGORIES.iter().position(|c| c == name) {
+                Some(i) => chosen[i] = true,
+                None => {
+                    return Err(self.fail(
+                        Call::SetDebugLogging,
+                        &format!("unknown log category {name:?}; the categories are {LOG_CATEGORIES:?}"),
+                    ))
+                }
+            }
+        }
+        self.logging_on = on;
+        for (flag, chosen) in self.categories.iter_mut().zip(chosen) {
+            if chosen {
+                *flag = on;
+            }
+        }
+        if on && categories.is_empty() {
+            self.categories = [true; LOG_CATEGORIES.len()];
+        }
+        Ok(())
+    }
+
+    pub fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> CallResult<()> {
+        let call = Call::SetupExperiment;
+        self.check(call)?;
+        if let Some(tol) = tolerance {
+            if !(tol.is_finite() && tol > 0.0 && tol < 1.0) {
+                return Err(self.fail(call, &format!("tolerance = {tol} must be in (0, 1)")));
+            }
+        }
+        if !start.is_finite() {
+            return Err(self.fail(call, &format!("startTime = {start} is not finite")));
+        }
+        if let Some(stop) = stop {
+            if !(stop.is_finite() && stop >= start) {
+                return Err(self.fail(call, &format!("stopTime = {stop} must be finite and >= startTime = {start}")));
+            }
+        }
+        self.state.tolerance = tolerance.unwrap_or(DEFAULT_TOLERANCE);
+        self.state.start_time = start;
+        self.state.stop_time = stop;
+        Ok(())
+    }
+
+    pub fn enter_initialization_mode(&mut self) -> CallResult<()> {
+        self.check(Call::EnterInitializationMode)?;
+        self.state.phase = Phase::InitializationMode;
+        Ok(())
+    }
+
+    fn plant(&self) -> Result<Plant, String> {
+        let dof = dof_of(self.state.dof).ok_or_else(|| format!("dof = {} must be 1 or 2", self.state.dof))?;
+        Plant::new(self.state.params, dof)
+    }
+
+    pub fn exit_initialization_mode(&mut self) -> CallResult<()> {
+        let call = Call::ExitInitializationMode;
+        self.check(call)?;
+        let plant = match self.plant() {
+            Ok(plant) => plant,
+            Err(reason) => return Err(self.fail(call, &format!("invalid parameters: {reason}"))),
+        };
+        let s = &mut self.state;
+        s.simulation = Some(Simulation::new(plant, s.start_time, s.tolerance, s.valve_command));
+        s.last_successful_time = s.start_time;
+        s.phase = Phase::StepComplete;
+        Ok(())
+    }
+
+    pub fn terminate(&mut self) -> CallResult<()> {
+        self.check(Call::Terminate)?;
+        self.state.phase = Phase::Terminated;
+        Ok(())
+    }
+
+    pub fn reset(&mut self) -> CallResult<()> {
+        self.check(Call::Reset)?;
+        self.state = fresh_state();
+        Ok(())
+    }
+
+    /// Answers a function the FMU does not support.
+    pub fn unsupported(&mut self, call: Call) -> Status {
+        if let Err(status) = self.check(call) {
+            return status;
+        }
+        self.fail(call, "not supported by this FMU (see its capability flags)")
+    }
+
+    fn describe(var: Var) -> String {
+        let info = var.info();
+        format!("{} (value reference {})", info.name, info.vr)
+    }
+
+    fn lookup(&mut self, call: Call, vr: u32, kind: Kind) -> CallResult<Var> {
+        let Some(var) = Var::from_vr(vr) else {
+            return Err(self.fail(call, &format!("unknown value reference {vr}")));
+        };
+        let info = var.info();
+        if info.kind != kind {
+            return Err(self.fail(
+                call,
+                &format!("{} is {:?}, not {kind:?}", Self::describe(var), info.kind),
+            ));
+        }
+        Ok(var)
+    }
+
+    /// Outputs at the current time (at the start state before initialization).
+    fn outputs(&self) -> Result<Outputs, String> {
+        match &self.state.simulation {
+            Some(simulation) => Ok(simulation.outputs()),
+            None => {
+                let plant = self.plant()?;
+                Ok(Simulation::new(plant, self.state.start_time, self.state.tolerance, self.state.valve_command)
+                    .outputs())
+            }
+        }
+    }
+
+    /// Reads variables of one kind into `values` via `read`.
+    fn get<T>(&mut self, call: Call, kind: Kind, vrs: &[u32], values: &mut [T], read: fn(Slot, &Snapshot, &Outputs) -> T) -> CallResult<()> {
+        self.check(call)?;
+        let mut outputs: Option<Outputs> = None;
+        for (vr, value) in vrs.iter().zip(values.iter_mut()) {
+            let var = self.lookup(call, *vr, kind)?;
+            let slot = slot(var);
+            if matches!(slot, Slot::RealOutput(_) | Slot::Engaged | Slot::Passes) && outputs.is_none() {
+                match self.outputs() {
+                    Ok(o) => outputs = Some(o),
+                    Err(reason) => {
+                        return Err(self.fail(call, &format!("cannot compute {}: {reason}", Self::describe(var))))
+                    }
+                }
+            }
+            *value = read(slot, &self.state, outputs.as_ref().unwrap_or(&Outputs::default()));
+        }
+        Ok(())
+    }
+
+    pub fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> CallResult<()> {
+        self.get(Call::GetReal, Kind::Real, vrs, values, |slot, state, outputs| match slot {
+            Slot::RealParameter(field) => *field(&mut state.params.clone()),
+            Slot::Calculated(compute) => compute(&state.params),
+            Slot::ValveCommand => state.valve_command,
+            Slot::RealOutput(read) => read(outputs),
+            _ => unreachable!("kinds are checked by lookup"),
+        })
+    }
+
+    pub fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> CallResult<()> {
+        self.get(Call::GetInteger, Kind::Integer, vrs, values, |slot, state, outputs| match slot {
+            Slot::Dof => state.dof,
+            Slot::IntegerParameter(field) => *field(&mut state.params.clone()),
+            Slot::Passes => outputs.passes.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32,
+            _ => unreachable!("kinds are checked by lookup"),
+        })
+    }
+
+    pub fn get_boolean(&mut self, vrs: &[u32], values: &mut [bool]) -> CallResult<()> {
+        self.get(Call::GetBoolean, Kind::Boolean, vrs, values, |slot, _, outputs| match slot {
+            Slot::Engaged => outputs.engaged,
+            _ => unreachable!("kinds are checked by lookup"),
+        })
+    }
+
+    /// Checks that a variable may be set now.
+    fn settable(&mut self, call: Call, var: Var) -> CallResult<()> {
+        let info = var.info();
+        match info.causality {
+            Causality::Parameter if self.state.phase == Phase::StepComplete => Err(self.fail(
+                call,
+                &format!("{} is a fixed parameter and cannot be set after initialization", Self::describe(var)),
+            )),
+            Causality::Parameter | Causality::Input => Ok(()),
+            Causality::CalculatedParameter | Causality::Output => Err(self.fail(
+                call,
+                &format!("{} is {:?} and cannot be set", Self::describe(var), info.causality),
+            )),
+        }
+    }
+
+    pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> CallResult<Status> {
+        let call = Call::SetReal;
+        self.check(call)?;
+        let mut status = Status::Ok;
+        for (&vr, &value) in vrs.iter().zip(values) {
+            let var = self.lookup(call, vr, Kind::Real)?;
+            self.settable(call, var)?;
+            if !value.is_finite() {
+                return Err(self.fail(call, &format!("{} = {value} is not finite", Self::describe(var))));
+            }
+            match slot(var) {
+                Slot::RealParameter(field) => *field(&mut self.state.params) = value,
+                Slot::ValveCommand => status = status.max(self.set_valve_command(value)),
+                _ => unreachable!("settable and lookup admit only real parameters and the input"),
+            }
+        }
+        Ok(status)
+    }
+
+    fn set_valve_command(&mut self, value: f64) -> Status {
+        let clamped = value.clamp(0.0, 1.0);
+        let mut status = Status::Ok;
+        if clamped != value {
+            status = Status::Warning;
+            if !self.state.clamp_warned {
+                self.state.clamp_warned = true;
+                self.log(
+                    Status::Warning,
+                    Category::Warning,
+                    &format!("valve_command = {value} is outside [0, 1] and is clamped to {clamped} (said once per instance)"),
+                );
+            }
+        }
+        self.state.valve_command = clamped;
+        if let Some(simulation) = &mut self.state.simulation {
+            simulation.set_valve_command(clamped);
+        }
+        status
+    }
+
+    pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> CallResult<()> {
+        let call = Call::SetInteger;
+        self.check(call)?;
+        for (&vr, &value) in vrs.iter().zip(values) {
+            let var = self.lookup(call, vr, Kind::Integer)?;
+            self.settable(call, var)?;
+            match slot(var) {
+                Slot::Dof => {
+                    if dof_of(value).is_none() {
+                        return Err(self.fail(call, &format!("dof = {value} must be 1 or 2")));
+                    }
+                    self.state.dof = value;
+                }
+                Slot::IntegerParameter(field) => *field(&mut self.state.params) = value,
+                _ => unreachable!("settable and lookup admit only integer parameters"),
+            }
+        }
+        Ok(())
+    }
+
+    pub fn set_boolean(&mut self, vrs: &[u32], _values: &[bool]) -> CallResult<()> {
+        let call = Call::SetBoolean;
+        self.check(call)?;
+        for &vr in vrs {
+            let var = self.lookup(call, vr, Kind::Boolean)?;
+            self.settable(call, var)?;
+        }
+        Ok(())
+    }
+
+    pub fn string_variables(&mut self, call: Call, vrs: &[u32]) -> CallResult<()> {
+        self.check(call)?;
+        match vrs.first() {
+            None => Ok(()),
+            Some(vr) => Err(self.fail(call, &format!("value reference {vr}: this FMU has no String variables"))),
+        }
+    }
+
+    pub fn do_step(&mut self, current: f64, step: f64) -> CallResult<()> {
+        let call = Call::DoStep;
+        self.check(call)?;
+        let Some(simulation) = self.state.simulation.as_ref() else {
+            return Err(self.fail(call, "no simulation (internal state error)"));
+        };
+        let now = simulation.time();
+        if !(step.is_finite() && step > 0.0) {
+            return Err(self.fail(call, &format!("communicationStepSize = {step} must be finite and > 0")));
+        }
+        // Masters accumulate t += h in floating point; accept their rounding.
+        if !current.is_finite() || (current - now).abs() > 1e-9 * now.abs().max(1.0) {
+            return Err(self.fail(
+                call,
+                &format!("currentCommunicationPoint = {current} is not the instance's time {now}"),
+            ));
+        }
+        let target = current + step;
+        let log_events = self.category_on(Category::Events);
+        let mut events: Vec<Event> = Vec::new();
+        let simulation = self.state.simulation.as_mut().expect("checked above");
+        let result = simulation.advance_to(target, &mut |event| {
+            if log_events {
+                events.push(event);
+            }
+        });
+        for event in events {
+            self.log(Status::Ok, Category::Events, &describe_event(event));
+        }
+        let simulation = self.state.simulation.as_ref().expect("checked above");
+        if self.category_on(Category::SolverStatistics) {
+            let stats = simulation.stats();
+            self.log(
+                Status::Ok,
+                Category::SolverStatistics,
+                &format!(
+                    "t = {target}: {} steps accepted, {} rejected, {} right-hand sides, {} Jacobians, {} LU, {} events; integrator at {}",
+                    stats.accepted_steps,
+                    stats.rejected_steps,
+                    stats.rhs_evaluations,
+                    stats.jacobian_evaluations,
+                    stats.lu_factorizations,
+                    stats.events,
+                    simulation.integrator_time()
+                ),
+            );
+        }
+        match result {
+            Ok(()) => {
+                self.state.last_successful_time = target;
+                Ok(())
+            }
+            Err(error) => {
+                self.state.last_successful_time = simulation.time();
+                self.log(
+                    Status::Discard,
+                    Category::Error,
+                    &format!(
+                        "fmi2DoStep: the step from {current} to {target} failed: {error}; the last successful time is {}. Restore a saved state to go on.",
+                        self.state.last_successful_time
+                    ),
+                );
+                self.state.phase = Phase::StepFailed;
+                Err(Status::Discard)
+            }
+        }
+    }
+
+    /// fmi2LastSuccessfulTime.
+    pub fn last_successful_time(&mut self) -> CallResult<f64> {
+        self.check(Call::GetStatus)?;
+        Ok(self.state.last_successful_time)
+    }
+
+    /// fmi2Terminated: after a failed step the simulation cannot go on.
+    pub fn terminated(&mut self) -> CallResult<bool> {
+        self.check(Call::GetStatus)?;
+        Ok(self.state.phase == Phase::StepFailed)
+    }
+
+    /// fmi2DoStepStatus and the other status kinds nothing here provides.
+    pub fn status_not_available(&mut self, kind: &str) -> Status {
+        if let Err(status) = self.check(Call::GetStatus) {
+            return status;
+        }
+        self.fail(Call::GetStatus, &format!("status kind {kind} is not provided (doStep never returns fmi2Pending)"))
+    }
+
+    pub fn get_state(&mut self) -> CallResult<Snapshot> {
+        self.check(Call::GetFmuState)?;
+        Ok(self.state)
+    }
+
+    pub fn set_state(&mut self, snapshot: &Snapshot) -> CallResult<()> {
+        self.check(Call::SetFmuState)?;
+        self.state = *snapshot;
+        Ok(())
+    }
+
+    pub fn serialize(&mut self, snapshot: &Snapshot) -> CallResult<Vec<u8>> {
+        self.check(Call::SerializeFmuState)?;
+        Ok(state::encode(&SavedState(*snapshot)))
+    }
+
+    pub fn check_call(&mut self, call: Call) -> CallResult<()> {
+        self.check(call)
+    }
+
+    pub fn deserialize(&mut self, bytes: &[u8]) -> CallResult<Snapshot> {
+        let call = Call::DeSerializeFmuState;
+        self.check(call)?;
+        match state::decode(bytes) {
+            Ok(SavedState(snapshot)) => Ok(snapshot),
+            Err(reason) => Err(self.fail(call, &format!("the serialized state is rejected: {reason}"))),
+        }
+    }
+}
+
+fn describe_event(event: Event) -> String {
+    match event {
+        Event::Zone { t, engaged: true, passes } => {
+            format!("t = {t:.9} s: a roller enters a slot of the cross ({passes} passes completed)")
+        }
+        Event::Zone { t, engaged: false, passes } => {
+            format!("t = {t:.9} s: the roller leaves the cross, dwell ({passes} passes completed)")
+        }
+        Event::ValveAtRest { t, centred: true, .. } => format!("t = {t:.9} s: the spool is centred (supply blocked)"),
+        Event::ValveAtRest { t, opening, .. } => format!("t = {t:.9} s: the spool rests at opening {opening}"),
+    }
+}

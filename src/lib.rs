@@ -1,0 +1,21 @@
+//! FMI 2.0 co-simulation FMU of the hydraulic drive of a shell conveyor with
+//! a Maltese cross (Geneva drive).
+//!
+//! Layers, from the C border inwards: [`ffi`] (the only module with
+//! `unsafe`: every `fmi2*` export, pointer checks, panic boundary),
+//! [`instance`] (FMI state machine, getters and setters, doStep, logging),
+//! [`state`] (serialized states), [`simulation`] (runs the model with the
+//! integrator, events), [`solver`] (RODAS4) and [`model`] (the physics).
+//! The physics and the solver know nothing about FMI.
+
+#![deny(unsafe_code)]
+
+pub mod codec;
+#[allow(unsafe_code)]
+pub mod ffi;
+pub mod instance;
+pub mod model;
+pub mod simulation;
+pub mod solver;
+pub mod state;
+pub mod variables;

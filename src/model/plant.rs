@@ -1,0 +1,177 @@
+//! What both models share: the parameter set with its derived constants, the
+//! discrete mode (cross zone and valve segment), the hydraulic line equations
+//! and the outputs.
+
+use super::hydraulics::{cavitation_inflow, distributor, Flows, Valve};
+use super::maltese_cross::Cross;
+use super::{Dof, Params};
+
+/// The drive with its derived constants, validated.
+#[derive(Clone, Copy, Debug)]
+pub struct Plant {
+    pub params: Params,
+    pub dof: Dof,
+    pub cross: Cross,
+    /// Motor displacement per radian, V_G/2π.
+    pub q: f64,
+    pub i_const: f64,
+    pub i_m2: f64,
+    pub f_f: f64,
+}
+
+/// The discrete part of the state: which formulas hold between two events.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Mode {
+    pub zone: i64,
+    /// Motor angles of the zone's edges.
+    pub zone_lo: f64,
+    pub zone_hi: f64,
+    pub valve: Valve,
+}
+
+/// Rates of the line pressures and their partial derivatives.
+#[derive(Clone, Copy, Debug)]
+pub struct LineRates {
+    pub dp1: f64,
+    pub dp2: f64,
+    pub dp1_dp1: f64,
+    pub dp2_dp2: f64,
+    pub dp1_domega: f64,
+    pub dp2_domega: f64,
+    pub dp1_dt: f64,
+    pub dp2_dt: f64,
+}
+
+/// Every output of the FMU at one instant.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Outputs {
+    pub x_conv: f64,
+    pub v_conv: f64,
+    pub a_conv: f64,
+    pub phi1: f64,
+    pub omega1: f64,
+    pub alpha: f64,
+    pub beta: f64,
+    pub i3: f64,
+    pub di3_dalpha: f64,
+    pub i_m: f64,
+    pub di_m_dphi1: f64,
+    pub dir: f64,
+    pub m_m: f64,
+    pub m_z: f64,
+    pub m_d: f64,
+    pub m_torz: f64,
+    pub p1: f64,
+    pub p2: f64,
+    pub q1: f64,
+    pub q2: f64,
+    pub pg: f64,
+    pub r1: f64,
+    pub r2: f64,
+    pub valve_opening: f64,
+    pub p_m: f64,
+    pub engaged: bool,
+    pub passes: i64,
+}
+
+impl Plant {
+    pub fn new(params: Params, dof: Dof) -> Result<Plant, String> {
+        params.validate(dof)?;
+        Ok(Plant {
+            params,
+            dof,
+            cross: Cross::new(&params),
+            q: params.v_g / (2.0 * std::f64::consts::PI),
+            i_const: params.i_const(),
+            i_m2: params.i_m2(),
+            f_f: params.f_f(),
+        })
+    }
+
+    /// The mode for motor angle phi1 with the given valve segment.
+    pub fn mode_at(&self, phi1: f64, valve: Valve) -> Mode {
+        self.mode_in_zone(self.cross.zone_of(phi1), valve)
+    }
+
+    pub fn mode_in_zone(&self, zone: i64, valve: Valve) -> Mode {
+        let (zone_lo, zone_hi) = self.cross.zone_bounds(zone);
+        Mode {
+            zone,
+            zone_lo,
+            zone_hi,
+            valve,
+        }
+    }
+
+    pub fn flows(&self, mode: &Mode, t: f64, p1: f64, p2: f64) -> Flows {
+        distributor(&self.params, &mode.valve, t, p1, p2)
+    }
+
+    /// Pressure build-up in both lines (eqs. 14–15) with leakage and the
+    /// anti-cavitation inflow.
+    pub fn line_rates(&self, flows: &Flows, omega: f64, p1: f64, p2: f64) -> LineRates {
+        let p = &self.params;
+        let (cav1, dcav1) = cavitation_inflow(p1, p.g_cav);
+        let (cav2, dcav2) = cavitation_inflow(p2, p.g_cav);
+        LineRates {
+            dp1: (flows.q1 - self.q * omega - p.z1 * p1 + cav1) / p.c1,
+            dp2: (self.q * omega - flows.q2 - p.z2 * p2 + cav2) / p.c2,
+            dp1_dp1: (flows.dq1_dp1 - p.z1 + dcav1) / p.c1,
+            dp2_dp2: (-flows.dq2_dp2 - p.z2 + dcav2) / p.c2,
+            dp1_domega: -self.q / p.c1,
+            dp2_domega: self.q / p.c2,
+            dp1_dt: flows.dq1_dt / p.c1,
+            dp2_dt: -flows.dq2_dt / p.c2,
+        }
+    }
+
+    /// Regularised sign of the conveyor velocity, tanh(v/v_eps), and its
+    /// derivative: friction opposes motion but never drives the conveyor.
+    pub fn friction_sign(&self, v: f64) -> (f64, f64) {
+        let sign = (v / self.params.v_eps).tanh();
+        (sign, (1.0 - sign * sign) / self.params.v_eps)
+    }
+
+    /// Nominal pressure and torque for absolute tolerances.
+    pub fn nominal_pressure(&self) -> f64 {
+        1e5
+    }
+
+    pub fn nominal_torque(&self) -> f64 {
+        self.q * (self.params.pg_mean - self.params.p0).abs().max(1e5)
+    }
+
+    /// Position of the motor angle relative to the current zone: >= 0 inside.
+    pub fn zone_indicator(mode: &Mode, phi1: f64) -> f64 {
+        (phi1 - mode.zone_lo).min(mode.zone_hi - phi1)
+    }
+
+    /// Outputs that depend only on the hydraulics and the cross.
+    pub fn common_outputs(&self, mode: &Mode, t: f64, phi1: f64, omega1: f64, p1: f64, p2: f64) -> Outputs {
+        let kin = self.cross.kinematics(mode.zone, phi1);
+        let flows = self.flows(mode, t, p1, p2);
+        let m_m = self.q * (p1 - p2);
+        Outputs {
+            phi1,
+            omega1,
+            alpha: kin.alpha,
+            beta: kin.beta,
+            i3: kin.i3,
+            di3_dalpha: kin.di3,
+            m_m,
+            m_d: self.params.b_d * omega1,
+            p1,
+            p2,
+            q1: flows.q1,
+            q2: flows.q2,
+            pg: flows.pg,
+            r1: flows.r1,
+            r2: flows.r2,
+            valve_opening: flows.u,
+            p_m: m_m * omega1,
+            engaged: Cross::is_engaged(mode.zone),
+            passes: Cross::passes(mode.zone),
+            ..Outputs::default()
+        }
+    }
+}

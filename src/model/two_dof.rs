@@ -1,0 +1,150 @@
+//! Flexible shaft behind the cross (paper eqs. 22–23 with MODEL.md §4's
+//! corrections): state (phi1, omega1, twist, psi_dot, p1, p2). The twist
+//! s(phi1) - psi is integrated directly, so stiff shafts lose no digits.
+
+use nalgebra::{SMatrix, SVector, Vector6};
+
+use super::maltese_cross::Kinematics;
+use super::plant::{LineRates, Mode, Outputs, Plant};
+use crate::solver::OdeSystem;
+
+const PHI: usize = 0;
+const OMEGA: usize = 1;
+const TWIST: usize = 2;
+const PSI_DOT: usize = 3;
+const P1: usize = 4;
+const P2: usize = 5;
+
+/// The 2-DOF model in one mode.
+#[derive(Clone, Copy, Debug)]
+pub struct TwoDof {
+    pub plant: Plant,
+    pub mode: Mode,
+}
+
+struct Terms {
+    kin: Kinematics,
+    i_1: f64,
+    di_1: f64,
+    m_torz: f64,
+    sign: f64,
+    dsign: f64,
+    m_z: f64,
+    dir: f64,
+    domega: f64,
+    dpsi_dot: f64,
+    lines: LineRates,
+}
+
+impl TwoDof {
+    fn terms(&self, t: f64, y: &SVector<f64, 6>) -> Terms {
+        let plant = &self.plant;
+        let p = &plant.params;
+        let (phi, omega, twist, psi_dot, p1, p2) = (y[PHI], y[OMEGA], y[TWIST], y[PSI_DOT], y[P1], y[P2]);
+        let kin = plant.cross.kinematics(self.mode.zone, phi);
+        let flows = plant.flows(&self.mode, t, p1, p2);
+        let i_1 = p.i_m1 + kin.i3 * kin.i3 * p.i_a;
+        let di_1 = 2.0 * p.i_a * kin.i3 * kin.di3 * p.i13;
+        let m_torz = p.k_t * twist + p.b_t * (kin.i3 * omega - psi_dot);
+        let (sign, dsign) = plant.friction_sign(plant.i_const * psi_dot);
+        let m_z = plant.f_f * plant.i_const * sign;
+        let dir = 0.5 * omega * omega * di_1;
+        let domega = (plant.q * (p1 - p2) - p.b_d * omega - kin.i3 * m_torz - dir) / i_1;
+        let dpsi_dot = (m_torz - m_z) / plant.i_m2;
+        Terms {
+            kin,
+            i_1,
+            di_1,
+            m_torz,
+            sign,
+            dsign,
+            m_z,
+            dir,
+            domega,
+            dpsi_dot,
+            lines: plant.line_rates(&flows, omega, p1, p2),
+        }
+    }
+
+    pub fn initial_state() -> SVector<f64, 6> {
+        SVector::zeros()
+    }
+
+    pub fn phi(y: &SVector<f64, 6>) -> f64 {
+        y[PHI]
+    }
+
+    pub fn set_phi(y: &mut SVector<f64, 6>, phi: f64) {
+        y[PHI] = phi;
+    }
+
+    pub fn outputs(&self, t: f64, y: &SVector<f64, 6>) -> Outputs {
+        let plant = &self.plant;
+        let terms = self.terms(t, y);
+        let cross_side = (terms.kin.beta - plant.cross.beta_at_zero()) / plant.params.i13;
+        let _ = terms.sign;
+        Outputs {
+            x_conv: plant.i_const * (cross_side - y[TWIST]),
+            v_conv: plant.i_const * y[PSI_DOT],
+            a_conv: plant.i_const * terms.dpsi_dot,
+            i_m: terms.i_1,
+            di_m_dphi1: terms.di_1,
+            dir: terms.dir,
+            m_z: terms.m_z,
+            m_torz: terms.m_torz,
+            ..plant.common_outputs(&self.mode, t, y[PHI], y[OMEGA], y[P1], y[P2])
+        }
+    }
+}
+
+impl OdeSystem<6> for TwoDof {
+    fn rhs(&self, t: f64, y: &SVector<f64, 6>) -> SVector<f64, 6> {
+        let e = self.terms(t, y);
+        let twist_rate = e.kin.i3 * y[OMEGA] - y[PSI_DOT];
+        Vector6::new(y[OMEGA], e.domega, twist_rate, e.dpsi_dot, e.lines.dp1, e.lines.dp2)
+    }
+
+    fn jacobian(&self, t: f64, y: &SVector<f64, 6>) -> (SMatrix<f64, 6, 6>, SVector<f64, 6>) {
+        let plant = &self.plant;
+        let p = &plant.params;
+        let e = self.terms(t, y);
+        let omega = y[OMEGA];
+        let (i3, di3, d2i3) = (e.kin.i3, e.kin.di3, e.kin.d2i3);
+        let dm_torz_dphi = p.b_t * omega * di3 * p.i13;
+        let dm_torz_domega = p.b_t * i3;
+        let ddi_1_dphi = 2.0 * p.i_a * p.i13 * p.i13 * (di3 * di3 + i3 * d2i3);
+        let dn_dphi = -(di3 * p.i13 * e.m_torz + i3 * dm_torz_dphi) - 0.5 * omega * omega * ddi_1_dphi;
+
+        let mut j = SMatrix::<f64, 6, 6>::zeros();
+        j[(PHI, OMEGA)] = 1.0;
+        j[(OMEGA, PHI)] = (dn_dphi - e.domega * e.di_1) / e.i_1;
+        j[(OMEGA, OMEGA)] = (-p.b_d - i3 * dm_torz_domega - omega * e.di_1) / e.i_1;
+        j[(OMEGA, TWIST)] = -i3 * p.k_t / e.i_1;
+        j[(OMEGA, PSI_DOT)] = i3 * p.b_t / e.i_1;
+        j[(OMEGA, P1)] = plant.q / e.i_1;
+        j[(OMEGA, P2)] = -plant.q / e.i_1;
+        j[(TWIST, PHI)] = di3 * p.i13 * omega;
+        j[(TWIST, OMEGA)] = i3;
+        j[(TWIST, PSI_DOT)] = -1.0;
+        j[(PSI_DOT, PHI)] = dm_torz_dphi / plant.i_m2;
+        j[(PSI_DOT, OMEGA)] = dm_torz_domega / plant.i_m2;
+        j[(PSI_DOT, TWIST)] = p.k_t / plant.i_m2;
+        j[(PSI_DOT, PSI_DOT)] = (-p.b_t - plant.f_f * plant.i_const * e.dsign * plant.i_const) / plant.i_m2;
+        j[(P1, OMEGA)] = e.lines.dp1_domega;
+        j[(P1, P1)] = e.lines.dp1_dp1;
+        j[(P2, OMEGA)] = e.lines.dp2_domega;
+        j[(P2, P2)] = e.lines.dp2_dp2;
+        let dfdt = Vector6::new(0.0, 0.0, 0.0, 0.0, e.lines.dp1_dt, e.lines.dp2_dt);
+        (j, dfdt)
+    }
+
+    fn event_indicator(&self, y: &SVector<f64, 6>) -> f64 {
+        Plant::zone_indicator(&self.mode, y[PHI])
+    }
+
+    fn nominal(&self) -> SVector<f64, 6> {
+        let p = self.plant.nominal_pressure();
+        let twist = self.plant.nominal_torque() / self.plant.params.k_t;
+        Vector6::new(1.0, 1.0, twist, 1.0, p, p)
+    }
+}

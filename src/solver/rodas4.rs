@@ -1,0 +1,496 @@
+use nalgebra::SVector;
+
+use super::lu::Lu;
+use super::{OdeSystem, SolverError, Stats};
+use crate::codec::{DecodeError, Reader, Writer};
+
+// Coefficients of RODAS4 (Hairer & Wanner, Solving ODEs II, §IV.7), in the
+// form where the stage increments k_i already include the step size.
+const GAMMA: f64 = 0.25;
+const C2: f64 = 0.386;
+const C3: f64 = 0.21;
+const C4: f64 = 0.63;
+const D1: f64 = 0.25;
+const D2: f64 = -0.1043;
+const D3: f64 = 0.1035;
+const D4: f64 = -0.362e-1;
+const A21: f64 = 1.544;
+const A31: f64 = 0.946_678_528_081_582_6;
+const A32: f64 = 0.255_701_169_898_328_4;
+const A41: f64 = 3.314_825_187_068_521;
+const A42: f64 = 2.896_124_015_972_201;
+const A43: f64 = 0.998_641_913_997_781_7;
+const A51: f64 = 1.221_224_509_226_641;
+const A52: f64 = 6.019_134_481_288_629;
+const A53: f64 = 12.537_083_329_320_87;
+const A54: f64 = -0.687_886_036_105_895;
+const C21: f64 = -5.668_8;
+const C31: f64 = -2.430_093_356_833_875;
+const C32: f64 = -0.206_359_915_709_191_5;
+const C41: f64 = -0.107_352_905_815_137_5;
+const C42: f64 = -9.594_562_251_023_355;
+const C43: f64 = -20.470_286_148_096_16;
+const C51: f64 = 7.496_443_313_967_647;
+const C52: f64 = -10.246_804_314_643_52;
+const C53: f64 = -33.999_903_528_199_05;
+const C54: f64 = 11.708_908_932_061_6;
+const C61: f64 = 8.083_246_795_921_522;
+const C62: f64 = -7.981_132_988_064_893;
+const C63: f64 = -31.521_594_328_743_71;
+const C64: f64 = 16.319_305_431_231_36;
+const C65: f64 = -6.058_818_238_834_054;
+// Dense output.
+const D21: f64 = 10.126_235_083_445_86;
+const D22: f64 = -7.487_995_877_610_167;
+const D23: f64 = -34.800_918_615_557_47;
+const D24: f64 = -7.992_771_707_568_823;
+const D25: f64 = 1.025_137_723_295_662;
+const D31: f64 = -0.676_280_339_280_125_3;
+const D32: f64 = 6.087_714_651_680_015;
+const D33: f64 = 16.430_843_208_924_78;
+const D34: f64 = 24.767_225_114_183_86;
+const D35: f64 = -6.594_389_125_716_872;
+
+const SAFETY: f64 = 0.9;
+/// Bounds of h_new/h after one step.
+const MIN_FACTOR: f64 = 0.2;
+const MAX_FACTOR: f64 = 6.0;
+/// Longest step: keeps event detection by sign change safe.
+const MAX_STEP: f64 = 0.05;
+const FIRST_STEP: f64 = 1e-6;
+
+/// The last accepted step, for interpolation inside it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Dense<const N: usize> {
+    t0: f64,
+    h: f64,
+    y0: SVector<f64, N>,
+    y1: SVector<f64, N>,
+    c3: SVector<f64, N>,
+    c4: SVector<f64, N>,
+}
+
+/// How a call of [`Rodas4::step`] ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StepEnd {
+    /// An ordinary step (possibly landing on the time limit).
+    Step,
+    /// The step ends where the event indicator turns negative.
+    Event,
+}
+
+/// RODAS4 integrator state: current point, step-size history, the last step's
+/// dense output and the work counters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rodas4<const N: usize> {
+    t: f64,
+    y: SVector<f64, N>,
+    rtol: f64,
+    h_next: f64,
+    /// Size and error of the previous accepted step (predictive control).
+    h_previous: f64,
+    err_previous: f64,
+    dense: Option<Dense<N>>,
+    pub stats: Stats,
+}
+
+struct Attempt<const N: usize> {
+    y: SVector<f64, N>,
+    err: f64,
+    dense: Dense<N>,
+}
+
+impl<const N: usize> Rodas4<N> {
+    pub fn new(t: f64, y: SVector<f64, N>, rtol: f64) -> Self {
+        Rodas4 {
+            t,
+            y,
+            rtol,
+            h_next: FIRST_STEP,
+            h_previous: 0.0,
+            err_previous: 0.0,
+            dense: None,
+            stats: Stats::default(),
+        }
+    }
+
+    pub fn t(&self) -> f64 {
+        self.t
+    }
+
+    pub fn y(&self) -> &SVector<f64, N> {
+        &self.y
+    }
+
+    /// Start of the last accepted step (the current time if there is none).
+    pub fn t_previous(&self) -> f64 {
+        self.dense.map_or(self.t, |d| d.t0)
+    }
+
+    /// Continues from (t, y), forgetting the last step (after an input change
+    /// or an event). Keeps the step-size proposal.
+    pub fn restart(&mut self, t: f64, y: SVector<f64, N>) {
+        self.t = t;
+        self.y = y;
+        self.dense = None;
+        self.h_previous = 0.0;
+    }
+
+    /// Replaces the current state (an event's reset), keeping the last step
+    /// for interpolation before it.
+    pub fn jump(&mut self, y: SVector<f64, N>) {
+        self.y = y;
+        self.h_previous = 0.0;
+    }
+
+    /// State at time t inside the last accepted step (or at its end).
+    pub fn interpolate(&self, t: f64) -> SVector<f64, N> {
+        match self.dense {
+            Some(d) if t != self.t => {
+                let s = (t - d.t0) / d.h;
+                let s1 = 1.0 - s;
+                d.y0 * s1 + (d.y1 + (d.c3 + d.c4 * s) * s1) * s
+            }
+            _ => self.y,
+        }
+    }
+
+    /// Takes one accepted step, not beyond `t_limit`, landing on it exactly
+    /// when it is reached. If the event indicator turns negative inside the
+    /// step, the step is cut back to the located crossing.
+    pub fn step<S: OdeSystem<N>>(&mut self, system: &S, t_limit: f64) -> Result<StepEnd, SolverError> {
+        let f0 = system.rhs(self.t, &self.y);
+        let (jacobian, dfdt) = system.jacobian(self.t, &self.y);
+        self.stats.rhs_evaluations += 1;
+        self.stats.jacobian_evaluations += 1;
+        if !f0.iter().chain(jacobian.iter()).chain(dfdt.iter()).all(|v| v.is_finite()) {
+            return Err(SolverError::NonFiniteState { t: self.t });
+        }
+        let nominal = system.nominal();
+        let mut rejected = false;
+        loop {
+            let remaining = t_limit - self.t;
+            let h_min = 16.0 * f64::EPSILON * self.t.abs().max(1.0);
+            let mut h = self.h_next.min(MAX_STEP);
+            // Land exactly on the limit, and never leave a sliver before it.
+            let lands = h >= remaining * (1.0 - 1e-9) || remaining - h < h_min;
+            if lands {
+                h = remaining;
+            }
+            if h < h_min && !lands {
+                return Err(SolverError::StepSizeUnderflow { t: self.t, h });
+            }
+            let attempt = self.attempt(system, &f0, &jacobian, &dfdt, h, &nominal)?;
+            let err = attempt.err;
+            if err <= 1.0 {
+                let mut factor = (err.powf(0.25) / SAFETY).clamp(1.0 / MAX_FACTOR, 1.0 / MIN_FACTOR);
+                if self.h_previous > 0.0 && self.err_previous > 0.0 {
+                    let predictive = (self.h_previous / h * (err * err / self.err_previous).powf(0.25) / SAFETY)
+                        .clamp(1.0 / MAX_FACTOR, 1.0 / MIN_FACTOR);
+                    factor = factor.max(predictive);
+                }
+                let mut h_new = h / factor;
+                if rejected {
+                    h_new = h_new.min(h);
+                }
+                // A step cut short by the limit says little about the next one.
+                self.h_next = if lands { h_new.max(self.h_next) } else { h_new };
+                self.h_previous = h;
+                self.err_previous = err.max(1e-4);
+                self.stats.accepted_steps += 1;
+                let t_end = if lands { t_limit } else { self.t + h };
+                return self.accept(system, attempt, t_end, &f0, &jacobian, &dfdt, &nominal);
+            }
+            self.stats.rejected_steps += 1;
+            rejected = true;
+            let factor = (err.powf(0.25) / SAFETY).clamp(1.0, 1.0 / MIN_FACTOR);
+            self.h_next = if err.is_finite() { h / factor } else { h * MIN_FACTOR };
+            if self.h_next < h_min {
+                return Err(SolverError::StepSizeUnderflow { t: self.t, h: self.h_next });
+            }
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn accept<S: OdeSystem<N>>(
+        &mut self,
+        system: &S,
+        attempt: Attempt<N>,
+        t_end: f64,
+        f0: &SVector<f64, N>,
+        jacobian: &nalgebra::SMatrix<f64, N, N>,
+        dfdt: &SVector<f64, N>,
+        nominal: &SVector<f64, N>,
+    ) -> Result<StepEnd, SolverError> {
+        if system.event_indicator(&attempt.y) >= 0.0 {
+            self.t = t_end;
+            self.y = attempt.y;
+            self.dense = Some(attempt.dense);
+            return Ok(StepEnd::Step);
+        }
+        // Locate the crossing on the dense output (Illinois), then redo the
+        // step to it so the state there is integrated, not interpolated.
+        let indicator = |t: f64| system.event_indicator(&interpolate_in(&attempt.dense, t));
+        let (mut a, mut b) = (self.t, t_end);
+        let (mut ga, mut gb) = (system.event_indicator(&self.y), system.event_indicator(&attempt.y));
+        let mut side = 0;
+        for _ in 0..100 {
+            if b - a <= 4.0 * f64::EPSILON * b.abs().max(1.0) {
+                break;
+            }
+            let c = if ga > 0.0 && gb < 0.0 { (a * gb - b * ga) / (gb - ga) } else { 0.5 * (a + b) };
+            let c = if c > a && c < b { c } else { 0.5 * (a + b) };
+            let gc = indicator(c);
+            if gc < 0.0 {
+                b = c;
+                gb = gc;
+                if side == -1 {
+                    ga *= 0.5;
+                }
+                side = -1;
+            } else {
+                a = c;
+                ga = gc;
+                if side == 1 {
+                    gb *= 0.5;
+                }
+                side = 1;
+            }
+        }
+        let t_event = b;
+        self.stats.events += 1;
+        let h_event = t_event - self.t;
+        if h_event > 16.0 * f64::EPSILON * self.t.abs().max(1.0) {
+            let redone = self.attempt(system, f0, jacobian, dfdt, h_event, nominal)?;
+            self.y = redone.y;
+            self.dense = Some(redone.dense);
+        }
+        self.t = t_event;
+        Ok(StepEnd::Event)
+    }
+
+    fn attempt<S: OdeSystem<N>>(
+        &mut self,
+        system: &S,
+        f0: &SVector<f64, N>,
+        jacobian: &nalgebra::SMatrix<f64, N, N>,
+        dfdt: &SVector<f64, N>,
+        h: f64,
+        nominal: &SVector<f64, N>,
+    ) -> Result<Attempt<N>, SolverError> {
+        let (t, y) = (self.t, self.y);
+        let mut matrix = -jacobian;
+        for i in 0..N {
+            matrix[(i, i)] += 1.0 / (GAMMA * h);
+        }
+        let lu = Lu::new(matrix).ok_or(SolverError::SingularMatrix { t })?;
+        self.stats.lu_factorizations += 1;
+        let solve = |rhs: SVector<f64, N>| -> Result<SVector<f64, N>, SolverError> { Ok(lu.solve(rhs)) };
+        let mut rhs = |t: f64, y: &SVector<f64, N>| {
+            self.stats.rhs_evaluations += 1;
+            system.rhs(t, y)
+        };
+        let k1 = solve(f0 + dfdt * (h * D1))?;
+        let k2 = solve(rhs(t + C2 * h, &(y + k1 * A21)) + dfdt * (h * D2) + k1 * (C21 / h))?;
+        let k3 = solve(
+            rhs(t + C3 * h, &(y + k1 * A31 + k2 * A32)) + dfdt * (h * D3) + (k1 * C31 + k2 * C32) / h,
+        )?;
+        let k4 = solve(
+            rhs(t + C4 * h, &(y + k1 * A41 + k2 * A42 + k3 * A43))
+                + dfdt * (h * D4)
+                + (k1 * C41 + k2 * C42 + k3 * C43) / h,
+        )?;
+        let stage5 = y + k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54;
+        let k5 = solve(rhs(t + h, &stage5) + (k1 * C51 + k2 * C52 + k3 * C53 + k4 * C54) / h)?;
+        let stage6 = stage5 + k5;
+        let k6 = solve(rhs(t + h, &stage6) + (k1 * C61 + k2 * C62 + k3 * C63 + k4 * C64 + k5 * C65) / h)?;
+        let y_new = stage6 + k6;
+        let mut sum = 0.0;
+        for i in 0..N {
+            let scale = self.rtol * (nominal[i] + y[i].abs().max(y_new[i].abs()));
+            sum += (k6[i] / scale).powi(2);
+        }
+        let err = (sum / N as f64).sqrt();
+        let err = if y_new.iter().all(|v| v.is_finite()) { err } else { f64::INFINITY };
+        Ok(Attempt {
+            y: y_new,
+            err,
+            dense: Dense {
+                t0: t,
+                h,
+                y0: y,
+                y1: y_new,
+                c3: k1 * D21 + k2 * D22 + k3 * D23 + k4 * D24 + k5 * D25,
+                c4: k1 * D31 + k2 * D32 + k3 * D33 + k4 * D34 + k5 * D35,
+            },
+        })
+    }
+}
+
+fn write_vector<const N: usize>(w: &mut Writer, v: &SVector<f64, N>) {
+    w.f64s(v.as_slice());
+}
+
+fn read_vector<const N: usize>(r: &mut Reader, what: &str) -> Result<SVector<f64, N>, DecodeError> {
+    let mut v = SVector::<f64, N>::zeros();
+    for x in v.iter_mut() {
+        *x = r.finite(what)?;
+    }
+    Ok(v)
+}
+
+impl Stats {
+    pub fn encode(&self, w: &mut Writer) {
+        for n in [
+            self.rhs_evaluations,
+            self.jacobian_evaluations,
+            self.lu_factorizations,
+            self.accepted_steps,
+            self.rejected_steps,
+            self.events,
+        ] {
+            w.u64(n);
+        }
+    }
+
+    pub fn decode(r: &mut Reader) -> Result<Self, DecodeError> {
+        Ok(Stats {
+            rhs_evaluations: r.u64()?,
+            jacobian_evaluations: r.u64()?,
+            lu_factorizations: r.u64()?,
+            accepted_steps: r.u64()?,
+            rejected_steps: r.u64()?,
+            events: r.u64()?,
+        })
+    }
+}
+
+impl<const N: usize> Rodas4<N> {
+    /// Writes the whole integrator state, lookahead included.
+    pub fn encode(&self, w: &mut Writer) {
+        w.f64s(&[self.t, self.rtol, self.h_next, self.h_previous, self.err_previous]);
+        write_vector(w, &self.y);
+        w.bool(self.dense.is_some());
+        if let Some(d) = &self.dense {
+            w.f64s(&[d.t0, d.h]);
+            for v in [&d.y0, &d.y1, &d.c3, &d.c4] {
+                write_vector(w, v);
+            }
+        }
+        self.stats.encode(w);
+    }
+
+    pub fn decode(r: &mut Reader) -> Result<Self, DecodeError> {
+        let t = r.finite("integrator time")?;
+        let rtol = r.finite("tolerance")?;
+        let h_next = r.finite("step size")?;
+        let h_previous = r.finite("previous step size")?;
+        let err_previous = r.finite("previous error")?;
+        if !(rtol > 0.0 && rtol < 1.0 && h_next > 0.0 && h_previous >= 0.0 && err_previous >= 0.0) {
+            return Err("the integrator settings are out of range".into());
+        }
+        let y = read_vector(r, "state")?;
+        let dense = if r.bool()? {
+            let t0 = r.finite("step start")?;
+            let h = r.finite("step size")?;
+            if !(h > 0.0 && t0 < t) {
+                return Err("the last step is inconsistent".into());
+            }
+            Some(Dense {
+                t0,
+                h,
+                y0: read_vector(r, "state")?,
+                y1: read_vector(r, "state")?,
+                c3: read_vector(r, "dense output")?,
+                c4: read_vector(r, "dense output")?,
+            })
+        } else {
+            None
+        };
+        Ok(Rodas4 {
+            t,
+            y,
+            rtol,
+            h_next,
+            h_previous,
+            err_previous,
+            dense,
+            stats: Stats::decode(r)?,
+        })
+    }
+}
+
+fn interpolate_in<const N: usize>(d: &Dense<N>, t: f64) -> SVector<f64, N> {
+    let s = (t - d.t0) / d.h;
+    let s1 = 1.0 - s;
+    d.y0 * s1 + (d.y1 + (d.c3 + d.c4 * s) * s1) * s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{SMatrix, Vector2};
+
+    /// Stiff linear test problem with a known solution (Prothero–Robinson):
+    /// y' = -1000 (y - cos t) - sin t, y = cos t; plus a plain oscillator.
+    struct Test;
+
+    impl OdeSystem<2> for Test {
+        fn rhs(&self, t: f64, y: &SVector<f64, 2>) -> SVector<f64, 2> {
+            Vector2::new(-1000.0 * (y[0] - t.cos()) - t.sin(), -y[1] + t.cos())
+        }
+        fn jacobian(&self, t: f64, _y: &SVector<f64, 2>) -> (SMatrix<f64, 2, 2>, SVector<f64, 2>) {
+            (
+                SMatrix::<f64, 2, 2>::new(-1000.0, 0.0, 0.0, -1.0),
+                Vector2::new(-1000.0 * t.sin() - t.cos(), -t.sin()),
+            )
+        }
+        fn event_indicator(&self, y: &SVector<f64, 2>) -> f64 {
+            // Crosses zero where cos t = 0.5.
+            y[0] - 0.5
+        }
+        fn nominal(&self) -> SVector<f64, 2> {
+            Vector2::new(1.0, 1.0)
+        }
+    }
+
+    fn exact(t: f64) -> Vector2<f64> {
+        // y1 = cos t; y1' = -y1 + cos t with y1(0) = 0: (sin t + cos t - e^-t)/2.
+        Vector2::new(t.cos(), 0.5 * (t.sin() + t.cos() - (-t).exp()))
+    }
+
+    #[test]
+    fn converges_with_the_tolerance_and_lands_on_the_limit() {
+        let mut errors = Vec::new();
+        for rtol in [1e-5, 1e-8] {
+            let mut solver = Rodas4::new(0.0, Vector2::new(1.0, 0.0), rtol);
+            while solver.t() < 0.9 {
+                solver.step(&Test, 0.9).unwrap();
+            }
+            assert_eq!(solver.t(), 0.9);
+            errors.push((solver.y() - exact(0.9)).amax());
+        }
+        assert!(errors[0] < 1e-4 && errors[1] < 1e-7, "{errors:?}");
+        assert!(errors[1] < errors[0] / 30.0, "{errors:?}");
+    }
+
+    #[test]
+    fn dense_output_is_accurate_inside_steps_and_events_are_located() {
+        let mut solver = Rodas4::new(0.0, Vector2::new(1.0, 0.0), 1e-8);
+        let mut worst: f64 = 0.0;
+        loop {
+            let end = solver.step(&Test, 2.0).unwrap();
+            let (a, b) = (solver.t_previous(), solver.t());
+            for i in 1..4 {
+                let t = a + (b - a) * f64::from(i) / 4.0;
+                worst = worst.max((solver.interpolate(t) - exact(t)).amax());
+            }
+            if end == StepEnd::Event {
+                break;
+            }
+        }
+        assert!(worst < 1e-6, "dense output error {worst}");
+        let t_event = std::f64::consts::FRAC_PI_3;
+        assert!((solver.t() - t_event).abs() < 1e-7, "event at {}", solver.t());
+    }
+}

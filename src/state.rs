@@ -1,0 +1,184 @@
+//! Serialized FMU states: a versioned header naming this model, the
+//! parameters, the instance's state and the integrator's (lookahead
+//! included), and a checksum. Reading checks all of it before anything is
+//! handed back, so a bad byte string can never half-set an instance.
+
+use crate::codec::{checksum, DecodeError, Reader, Writer};
+use crate::instance::{Phase, Snapshot};
+use crate::model::{Dof, Params, Plant};
+use crate::simulation::Simulation;
+use crate::variables::GUID;
+
+const MAGIC: &[u8; 8] = b"ShConvSt";
+/// Raise when the layout changes; older states are then refused by name.
+pub const FORMAT_VERSION: u64 = 1;
+
+/// A snapshot on its way to or from bytes.
+#[derive(Clone, Copy, Debug)]
+pub struct SavedState(pub Snapshot);
+
+fn phase_code(phase: Phase) -> i64 {
+    phase as i64
+}
+
+fn phase_of(code: i64) -> Result<Phase, DecodeError> {
+    Ok(match code {
+        0 => Phase::Instantiated,
+        1 => Phase::InitializationMode,
+        2 => Phase::StepComplete,
+        3 => Phase::StepFailed,
+        4 => Phase::Terminated,
+        5 => Phase::Error,
+        _ => return Err(format!("unknown instance phase {code}")),
+    })
+}
+
+fn encode_params(w: &mut Writer, p: &Params) {
+    w.f64s(&[
+        p.v_g, p.b_d, p.c1, p.c2, p.z1, p.z2, p.p0, p.pg_mean, p.pg_amp, p.pg_omega, p.r1_closed, p.r1_open,
+        p.r2_closed, p.r2_open, p.t_open, p.dp_lam, p.g_cav,
+    ]);
+    w.i64(i64::from(p.n_slots));
+    w.i64(i64::from(p.n_rollers));
+    w.f64s(&[
+        p.alpha0, p.i13, p.i_out, p.r10, p.i_m1, p.i_a, p.i_gears2, p.m_conveyor, p.f_n, p.f, p.v_eps, p.k_t, p.b_t,
+    ]);
+}
+
+fn decode_params(r: &mut Reader) -> Result<Params, DecodeError> {
+    let mut head = [0.0; 17];
+    for v in head.iter_mut() {
+        *v = r.f64()?;
+    }
+    let integer = |v: i64| i32::try_from(v).map_err(|_| format!("integer parameter {v} out of range"));
+    let n_slots = integer(r.i64()?)?;
+    let n_rollers = integer(r.i64()?)?;
+    let mut tail = [0.0; 13];
+    for v in tail.iter_mut() {
+        *v = r.f64()?;
+    }
+    let [v_g, b_d, c1, c2, z1, z2, p0, pg_mean, pg_amp, pg_omega, r1_closed, r1_open, r2_closed, r2_open, t_open, dp_lam, g_cav] =
+        head;
+    let [alpha0, i13, i_out, r10, i_m1, i_a, i_gears2, m_conveyor, f_n, f, v_eps, k_t, b_t] = tail;
+    Ok(Params {
+        v_g,
+        b_d,
+        c1,
+        c2,
+        z1,
+        z2,
+        p0,
+        pg_mean,
+        pg_amp,
+        pg_omega,
+        r1_closed,
+        r1_open,
+        r2_closed,
+        r2_open,
+        t_open,
+        dp_lam,
+        g_cav,
+        n_slots,
+        n_rollers,
+        alpha0,
+        i13,
+        i_out,
+        r10,
+        i_m1,
+        i_a,
+        i_gears2,
+        m_conveyor,
+        f_n,
+        f,
+        v_eps,
+        k_t,
+        b_t,
+    })
+}
+
+pub fn encode(state: &SavedState) -> Vec<u8> {
+    let s = &state.0;
+    let mut w = Writer::default();
+    w.raw(MAGIC);
+    w.u64(FORMAT_VERSION);
+    w.u64(GUID.len() as u64);
+    w.raw(GUID.as_bytes());
+    w.i64(phase_code(s.phase));
+    w.i64(i64::from(s.dof));
+    encode_params(&mut w, &s.params);
+    w.f64s(&[s.valve_command, s.tolerance, s.start_time, s.last_successful_time]);
+    w.bool(s.clamp_warned);
+    w.bool(s.stop_time.is_some());
+    w.f64(s.stop_time.unwrap_or(0.0));
+    w.bool(s.simulation.is_some());
+    if let Some(simulation) = &s.simulation {
+        simulation.encode(&mut w);
+    }
+    let sum = checksum(&w.bytes);
+    w.u64(sum);
+    w.bytes
+}
+
+pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
+    if bytes.len() < MAGIC.len() + 16 || &bytes[..MAGIC.len()] != MAGIC {
+        return Err("not a state of this FMU (wrong magic bytes)".into());
+    }
+    let (body, tail) = bytes.split_at(bytes.len() - 8);
+    let mut r = Reader::new(body);
+    r.raw(MAGIC.len())?;
+    let version = r.u64()?;
+    if version != FORMAT_VERSION {
+        return Err(format!("format version {version}, this FMU reads version {FORMAT_VERSION}"));
+    }
+    let guid_len = r.u64()?;
+    if guid_len != GUID.len() as u64 || r.raw(GUID.len())? != GUID.as_bytes() {
+        return Err("the state belongs to another model (GUID differs)".into());
+    }
+    let stored_sum = u64::from_le_bytes(tail.try_into().expect("8 bytes"));
+    if checksum(body) != stored_sum {
+        return Err("checksum mismatch: the bytes are truncated or corrupted".into());
+    }
+    let phase = phase_of(r.i64()?)?;
+    let dof = i32::try_from(r.i64()?).map_err(|_| "dof out of range".to_string())?;
+    let params = decode_params(&mut r)?;
+    let valve_command = r.finite("valve_command")?;
+    let tolerance = r.finite("tolerance")?;
+    let start_time = r.finite("start time")?;
+    let last_successful_time = r.finite("last successful time")?;
+    let clamp_warned = r.bool()?;
+    let has_stop = r.bool()?;
+    let stop = r.finite("stop time")?;
+    if !(0.0..=1.0).contains(&valve_command) || !(tolerance > 0.0 && tolerance < 1.0) {
+        return Err("valve_command or tolerance out of range".into());
+    }
+    let simulation = if r.bool()? {
+        let dof = match dof {
+            1 => Dof::One,
+            2 => Dof::Two,
+            _ => return Err(format!("dof = {dof} must be 1 or 2")),
+        };
+        let plant = Plant::new(params, dof).map_err(|e| format!("invalid parameters: {e}"))?;
+        Some(Simulation::decode(plant, &mut r)?)
+    } else {
+        None
+    };
+    let initialized = matches!(phase, Phase::StepComplete | Phase::StepFailed | Phase::Terminated);
+    if initialized && simulation.is_none() {
+        return Err(format!("a state in phase {phase:?} must carry a simulation"));
+    }
+    if !r.is_empty() {
+        return Err("trailing bytes after the state".into());
+    }
+    Ok(SavedState(Snapshot {
+        phase,
+        params,
+        dof,
+        valve_command,
+        clamp_warned,
+        tolerance,
+        start_time,
+        stop_time: has_stop.then_some(stop),
+        last_successful_time,
+        simulation,
+    }))
+}

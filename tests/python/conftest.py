@@ -1,0 +1,46 @@
+"""Fixtures for the fmpy tests of the ShellConveyor FMU.
+
+The FMU is taken from $SHELL_CONVEYOR_FMU, else dist/ShellConveyor.fmu. A
+missing FMU is a failure, not a skip: these tests exist to check it.
+"""
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
+
+import conveyor_cases as cc  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def fmu_path() -> Path:
+    path = cc.find_fmu()
+    if not path.is_file():
+        pytest.fail(
+            f"FMU not found at {path}: build it with `bash scripts/build_fmu.sh` "
+            f"or point ${cc.FMU_ENV_VAR} at it",
+            pytrace=False,
+        )
+    return path
+
+
+@pytest.fixture(scope="session")
+def conveyor(fmu_path):
+    """The FMU extracted once for the whole session."""
+    with cc.ConveyorFMU(fmu_path) as fmu:
+        yield fmu
+
+
+@pytest.fixture(scope="session")
+def paper_runs(conveyor):
+    """The paper's scenario for all load cases and both models, run once.
+
+    Returns {(dof, case): (result, parameters)}.
+    """
+    return {
+        (dof, case): (conveyor.simulate(case, dof), conveyor.case_parameters(case, dof))
+        for dof in cc.DOFS
+        for case in cc.CASE_NAMES
+    }
