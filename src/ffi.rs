@@ -1,1 +1,875 @@
+//! The C border: every `fmi2*` function of the FMI 2.0 common and
+//! co-simulation API. Each export checks its pointers and lengths before it
+//! touches them, runs its body under `catch_unwind` (a panic answers
+//! `fmi2Fatal`, it never unwinds into the importer) and hands over to the
+//! safe [`Instance`].
+//!
+//! # Safety
+//!
+//! The exports are `unsafe extern "C"`: the importer must keep the FMI 2.0
+//! contract, i.e. pass an `fmi2Component` that `fmi2Instantiate` returned and
+//! that has not been freed, arrays of at least the stated length, and
+//! NUL-terminated strings, and not call one instance from two threads at
+//! once. What can be checked is checked: NULL pointers, a tag that tells an
+//! instance or FMU state of this library from other memory, and every value.
+#![allow(clippy::missing_safety_doc)]
+// Names of constants and functions follow the FMI headers.
+#![allow(non_upper_case_globals)]
 
+use std::ffi::{c_char, CStr, CString};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use fmi_sys::fmi2::*;
+
+use crate::instance::{Call, CallResult, Instance, Log, Snapshot, Status};
+use crate::variables::{GUID, LOG_CATEGORIES};
+
+/// Marks live instances and states of this library, so that a stale or
+/// foreign pointer is answered with an error rather than used.
+const INSTANCE_TAG: u64 = 0x5348_454c_4c43_4f4e; // "SHELLCON"
+const STATE_TAG: u64 = 0x5343_4f4e_5354_4154; // "SCONSTAT"
+
+struct Component {
+    tag: u64,
+    instance: Instance,
+}
+
+struct StateBox {
+    tag: u64,
+    snapshot: Snapshot,
+}
+
+/// Logs through the importer's callback.
+struct CallbackLogger {
+    logger: unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...),
+    environment: fmi2ComponentEnvironment,
+    name: CString,
+}
+
+fn c_string(text: &str) -> CString {
+    CString::new(text.replace('\0', "\u{FFFD}")).expect("NUL bytes were replaced")
+}
+
+impl Log for CallbackLogger {
+    fn log(&self, status: Status, category: &str, message: &str) {
+        let category = c_string(category);
+        let message = c_string(message);
+        // SAFETY: the importer gave a logger that stays valid for the
+        // instance's lifetime; all strings are NUL-terminated and outlive the
+        // call; the constant "%s" format consumes exactly the one `char *`
+        // that follows, so a '%' in the message is never interpreted.
+        unsafe {
+            (self.logger)(
+                self.environment,
+                self.name.as_ptr(),
+                to_fmi(status),
+                category.as_ptr(),
+                c"%s".as_ptr(),
+                message.as_ptr(),
+            )
+        }
+    }
+}
+
+fn to_fmi(status: Status) -> fmi2Status {
+    match status {
+        Status::Ok => fmi2Status_fmi2OK,
+        Status::Warning => fmi2Status_fmi2Warning,
+        Status::Discard => fmi2Status_fmi2Discard,
+        Status::Error => fmi2Status_fmi2Error,
+        Status::Fatal => fmi2Status_fmi2Fatal,
+    }
+}
+
+fn status_of<T>(result: CallResult<T>) -> fmi2Status {
+    match result {
+        Ok(_) => fmi2Status_fmi2OK,
+        Err(status) => to_fmi(status),
+    }
+}
+
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic without message".into())
+}
+
+/// Runs `body` on the instance behind `c`: NULL and foreign pointers are
+/// refused, a panic becomes `fmi2Fatal`.
+unsafe fn with_instance(c: fmi2Component, name: &str, body: impl FnOnce(&mut Instance) -> fmi2Status) -> fmi2Status {
+    let Some(component) = (unsafe { component(c) }) else {
+        return fmi2Status_fmi2Error;
+    };
+    let instance = &mut component.instance;
+    match catch_unwind(AssertUnwindSafe(|| body(instance))) {
+        Ok(status) => status,
+        Err(payload) => {
+            let message = panic_message(payload.as_ref());
+            // Logging itself must not unwind out of here either.
+            let _ = catch_unwind(AssertUnwindSafe(|| component.instance.fatal(name, &message)));
+            fmi2Status_fmi2Fatal
+        }
+    }
+}
+
+/// The instance behind a component pointer, if it is one of ours.
+unsafe fn component<'a>(c: fmi2Component) -> Option<&'a mut Component> {
+    let component = c.cast::<Component>();
+    if component.is_null() || !component.is_aligned() {
+        return None;
+    }
+    // SAFETY: non-NULL and aligned; by the FMI contract it came from
+    // fmi2Instantiate (a leaked Box<Component>) and is used by one thread at
+    // a time. The tag check refuses freed or foreign blocks we can detect.
+    let component = unsafe { &mut *component };
+    (component.tag == INSTANCE_TAG).then_some(component)
+}
+
+/// Borrows `n` elements at `pointer`; `None` if it is NULL while n > 0 or the
+/// length is impossible.
+unsafe fn slice<'a, T>(pointer: *const T, n: usize) -> Option<&'a [T]> {
+    if n == 0 {
+        return Some(&[]);
+    }
+    if pointer.is_null() || !pointer.is_aligned() || n.checked_mul(size_of::<T>())? > isize::MAX as usize {
+        return None;
+    }
+    // SAFETY: non-NULL, aligned, size within isize::MAX; the importer
+    // guarantees n valid elements that it does not change during the call.
+    Some(unsafe { std::slice::from_raw_parts(pointer, n) })
+}
+
+unsafe fn slice_mut<'a, T>(pointer: *mut T, n: usize) -> Option<&'a mut [T]> {
+    if n == 0 {
+        return Some(&mut []);
+    }
+    if pointer.is_null() || !pointer.is_aligned() || n.checked_mul(size_of::<T>())? > isize::MAX as usize {
+        return None;
+    }
+    // SAFETY: as in `slice`, and the importer hands the array to us alone
+    // for the duration of the call.
+    Some(unsafe { std::slice::from_raw_parts_mut(pointer, n) })
+}
+
+/// A NUL-terminated string from the importer, if non-NULL and UTF-8.
+unsafe fn text<'a>(pointer: fmi2String) -> Option<&'a str> {
+    if pointer.is_null() {
+        return None;
+    }
+    // SAFETY: non-NULL; the FMI contract makes it a NUL-terminated string
+    // that lives through the call.
+    unsafe { CStr::from_ptr(pointer) }.to_str().ok()
+}
+
+/// The snapshot behind an FMU state pointer, if it is one of ours.
+unsafe fn snapshot<'a>(state: fmi2FMUstate) -> Option<&'a mut StateBox> {
+    let state = state.cast::<StateBox>();
+    if state.is_null() || !state.is_aligned() {
+        return None;
+    }
+    // SAFETY: non-NULL and aligned; by the FMI contract it came from
+    // fmi2GetFMUstate or fmi2DeSerializeFMUstate (a leaked Box<StateBox>)
+    // and has not been freed; the tag refuses what we can detect.
+    let state = unsafe { &mut *state };
+    (state.tag == STATE_TAG).then_some(state)
+}
+
+fn null_argument(instance: &mut Instance, call: Call, argument: &str, n: usize) -> fmi2Status {
+    to_fmi(instance.fail(call, &format!("{argument} is NULL (or misaligned) while its length is {n}")))
+}
+
+/// Stores a snapshot in the importer's FMU state slot, reusing the box that
+/// is already there (FMI 2.0 allows it).
+unsafe fn store_snapshot(slot: *mut fmi2FMUstate, value: Snapshot) {
+    // SAFETY: the caller checked `slot` is non-NULL and aligned; the
+    // importer owns it for the call. A non-NULL content must be a state
+    // previously returned by this library (FMI 2.0 §2.1.8).
+    unsafe {
+        if let Some(existing) = snapshot(*slot) {
+            existing.snapshot = value;
+        } else {
+            *slot = Box::into_raw(Box::new(StateBox {
+                tag: STATE_TAG,
+                snapshot: value,
+            }))
+            .cast();
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Functions without an instance
+
+#[no_mangle]
+pub extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
+    c"default".as_ptr()
+}
+
+#[no_mangle]
+pub extern "C" fn fmi2GetVersion() -> *const c_char {
+    c"2.0".as_ptr()
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Instantiate(
+    instance_name: fmi2String,
+    fmu_type: fmi2Type,
+    fmu_guid: fmi2String,
+    _fmu_resource_location: fmi2String,
+    functions: *const fmi2CallbackFunctions,
+    _visible: fmi2Boolean,
+    logging_on: fmi2Boolean,
+) -> fmi2Component {
+    let result = catch_unwind(|| {
+        if functions.is_null() || !functions.is_aligned() {
+            return std::ptr::null_mut();
+        }
+        // SAFETY: non-NULL and aligned; the importer passes a valid struct
+        // that outlives the instance (FMI 2.0 §2.1.5).
+        let functions = unsafe { &*functions };
+        let Some(logger) = functions.logger else {
+            return std::ptr::null_mut();
+        };
+        // SAFETY: instance_name is NULL or a NUL-terminated string.
+        let name = unsafe { text(instance_name) }.unwrap_or("");
+        let log = CallbackLogger {
+            logger,
+            environment: functions.componentEnvironment,
+            name: c_string(if name.is_empty() { "ShellConveyor" } else { name }),
+        };
+        let refuse = |message: String| {
+            log.log(Status::Error, LOG_CATEGORIES[2], &format!("fmi2Instantiate: {message}"));
+            std::ptr::null_mut()
+        };
+        if name.is_empty() {
+            return refuse("instanceName is NULL or empty".into());
+        }
+        if fmu_type != fmi2Type_fmi2CoSimulation {
+            return refuse(format!("fmuType = {fmu_type}: this FMU supports co-simulation only"));
+        }
+        // SAFETY: fmu_guid is NULL or a NUL-terminated string.
+        match unsafe { text(fmu_guid) } {
+            Some(guid) if guid == GUID => {}
+            guid => return refuse(format!("fmuGUID = {guid:?} does not match {GUID}")),
+        }
+        let instance = Instance::new(name, Box::new(log), logging_on != 0);
+        Box::into_raw(Box::new(Component {
+            tag: INSTANCE_TAG,
+            instance,
+        }))
+        .cast()
+    });
+    result.unwrap_or(std::ptr::null_mut())
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
+    // SAFETY: `component` checks NULL, alignment and the tag.
+    if let Some(component) = unsafe { component(c) } {
+        component.tag = 0;
+        // SAFETY: the pointer came from Box::into_raw in fmi2Instantiate and
+        // the cleared tag refuses any later use we can detect.
+        let boxed = unsafe { Box::from_raw(c.cast::<Component>()) };
+        let _ = catch_unwind(AssertUnwindSafe(move || drop(boxed)));
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Logging, experiment set-up, initialization
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetDebugLogging(
+    c: fmi2Component,
+    logging_on: fmi2Boolean,
+    n_categories: usize,
+    categories: *const fmi2String,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract.
+    unsafe {
+        with_instance(c, "fmi2SetDebugLogging", |instance| {
+            let Some(pointers) = slice(categories, n_categories) else {
+                return null_argument(instance, Call::SetDebugLogging, "categories", n_categories);
+            };
+            let mut names = Vec::with_capacity(pointers.len());
+            for &pointer in pointers {
+                match text(pointer) {
+                    Some(name) => names.push(name),
+                    None => {
+                        return to_fmi(instance.fail(Call::SetDebugLogging, "a category is NULL or not UTF-8"))
+                    }
+                }
+            }
+            status_of(instance.set_debug_logging(logging_on != 0, &names))
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetupExperiment(
+    c: fmi2Component,
+    tolerance_defined: fmi2Boolean,
+    tolerance: fmi2Real,
+    start_time: fmi2Real,
+    stop_time_defined: fmi2Boolean,
+    stop_time: fmi2Real,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract.
+    unsafe {
+        with_instance(c, "fmi2SetupExperiment", |instance| {
+            status_of(instance.setup_experiment(
+                (tolerance_defined != 0).then_some(tolerance),
+                start_time,
+                (stop_time_defined != 0).then_some(stop_time),
+            ))
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
+    // SAFETY: see the module's safety contract.
+    unsafe { with_instance(c, "fmi2EnterInitializationMode", |i| status_of(i.enter_initialization_mode())) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
+    // SAFETY: see the module's safety contract.
+    unsafe { with_instance(c, "fmi2ExitInitializationMode", |i| status_of(i.exit_initialization_mode())) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
+    // SAFETY: see the module's safety contract.
+    unsafe { with_instance(c, "fmi2Terminate", |i| status_of(i.terminate())) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
+    // SAFETY: see the module's safety contract.
+    unsafe { with_instance(c, "fmi2Reset", |i| status_of(i.reset())) }
+}
+
+// ---------------------------------------------------------------------------
+// Getters and setters
+
+/// Checks both arrays of a getter or setter and runs `body` on them.
+macro_rules! arrays {
+    ($instance:ident, $call:expr, $vr:ident, $nvr:ident, $value:ident, $slice:ident, |$vrs:ident, $values:ident| $body:expr) => {{
+        let Some($vrs) = slice($vr, $nvr) else {
+            return null_argument($instance, $call, "vr", $nvr);
+        };
+        let Some($values) = $slice($value, $nvr) else {
+            return null_argument($instance, $call, "value", $nvr);
+        };
+        $body
+    }};
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetReal(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract; arrays are checked by `arrays!`.
+    unsafe {
+        with_instance(c, "fmi2GetReal", |instance| {
+            arrays!(instance, Call::GetReal, vr, nvr, value, slice_mut, |vrs, values| status_of(
+                instance.get_real(vrs, values)
+            ))
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetInteger(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Integer,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract; arrays are checked by `arrays!`.
+    unsafe {
+        with_instance(c, "fmi2GetInteger", |instance| {
+            arrays!(instance, Call::GetInteger, vr, nvr, value, slice_mut, |vrs, values| status_of(
+                instance.get_integer(vrs, values)
+            ))
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetBoolean(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Boolean,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract; arrays are checked by `arrays!`.
+    unsafe {
+        with_instance(c, "fmi2GetBoolean", |instance| {
+            arrays!(instance, Call::GetBoolean, vr, nvr, value, slice_mut, |vrs, values| {
+                let mut flags = vec![false; vrs.len()];
+                let result = instance.get_boolean(vrs, &mut flags);
+                for (out, flag) in values.iter_mut().zip(flags) {
+                    *out = fmi2Boolean::from(flag);
+                }
+                status_of(result)
+            })
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetString(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2String,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract; arrays are checked by `arrays!`.
+    unsafe {
+        with_instance(c, "fmi2GetString", |instance| {
+            arrays!(instance, Call::GetString, vr, nvr, value, slice_mut, |vrs, _values| status_of(
+                instance.string_variables(Call::GetString, vrs)
+            ))
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetReal(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2Real,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract; arrays are checked by `arrays!`.
+    unsafe {
+        with_instance(c, "fmi2SetReal", |instance| {
+            arrays!(instance, Call::SetReal, vr, nvr, value, slice, |vrs, values| {
+                match instance.set_real(vrs, values) {
+                    Ok(status) => to_fmi(status),
+                    Err(status) => to_fmi(status),
+                }
+            })
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetInteger(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2Integer,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract; arrays are checked by `arrays!`.
+    unsafe {
+        with_instance(c, "fmi2SetInteger", |instance| {
+            arrays!(instance, Call::SetInteger, vr, nvr, value, slice, |vrs, values| status_of(
+                instance.set_integer(vrs, values)
+            ))
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetBoolean(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2Boolean,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract; arrays are checked by `arrays!`.
+    unsafe {
+        with_instance(c, "fmi2SetBoolean", |instance| {
+            arrays!(instance, Call::SetBoolean, vr, nvr, value, slice, |vrs, values| {
+                let flags: Vec<bool> = values.iter().map(|&v| v != 0).collect();
+                status_of(instance.set_boolean(vrs, &flags))
+            })
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetString(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2String,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract; arrays are checked by `arrays!`.
+    unsafe {
+        with_instance(c, "fmi2SetString", |instance| {
+            arrays!(instance, Call::SetString, vr, nvr, value, slice, |vrs, _values| status_of(
+                instance.string_variables(Call::SetString, vrs)
+            ))
+        })
+    }
+}
+
+// ---------------------------------------------------------------------------
+// FMU states
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
+    // SAFETY: see the module's safety contract; `state` is checked first.
+    unsafe {
+        with_instance(c, "fmi2GetFMUstate", |instance| {
+            if state.is_null() || !state.is_aligned() {
+                return null_argument(instance, Call::GetFmuState, "FMUstate", 1);
+            }
+            match instance.get_state() {
+                Ok(value) => {
+                    store_snapshot(state, value);
+                    fmi2Status_fmi2OK
+                }
+                Err(status) => to_fmi(status),
+            }
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
+    // SAFETY: see the module's safety contract; `snapshot` checks the state.
+    unsafe {
+        with_instance(c, "fmi2SetFMUstate", |instance| match snapshot(state) {
+            Some(saved) => status_of(instance.set_state(&saved.snapshot)),
+            None => to_fmi(instance.fail(Call::SetFmuState, "FMUstate is NULL or not a state of this FMU")),
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
+    // SAFETY: see the module's safety contract; both pointer levels are checked.
+    unsafe {
+        with_instance(c, "fmi2FreeFMUstate", |instance| {
+            if let Err(status) = instance.check_call(Call::FreeFmuState) {
+                return to_fmi(status);
+            }
+            if state.is_null() || !state.is_aligned() {
+                return null_argument(instance, Call::FreeFmuState, "FMUstate", 1);
+            }
+            if (*state).is_null() {
+                return fmi2Status_fmi2OK;
+            }
+            match snapshot(*state) {
+                Some(saved) => {
+                    saved.tag = 0;
+                    // SAFETY: a tagged state came from Box::into_raw here.
+                    drop(Box::from_raw((*state).cast::<StateBox>()));
+                    *state = std::ptr::null_mut();
+                    fmi2Status_fmi2OK
+                }
+                None => to_fmi(instance.fail(Call::FreeFmuState, "*FMUstate is not a state of this FMU")),
+            }
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+    c: fmi2Component,
+    state: fmi2FMUstate,
+    size: *mut usize,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract; pointers are checked first.
+    unsafe {
+        with_instance(c, "fmi2SerializedFMUstateSize", |instance| {
+            if let Err(status) = instance.check_call(Call::SerializedFmuStateSize) {
+                return to_fmi(status);
+            }
+            if size.is_null() || !size.is_aligned() {
+                return null_argument(instance, Call::SerializedFmuStateSize, "size", 1);
+            }
+            let Some(saved) = snapshot(state) else {
+                return to_fmi(instance.fail(Call::SerializedFmuStateSize, "FMUstate is NULL or not a state of this FMU"));
+            };
+            match instance.serialize(&saved.snapshot) {
+                Ok(bytes) => {
+                    *size = bytes.len();
+                    fmi2Status_fmi2OK
+                }
+                Err(status) => to_fmi(status),
+            }
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SerializeFMUstate(
+    c: fmi2Component,
+    state: fmi2FMUstate,
+    serialized: *mut fmi2Byte,
+    size: usize,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract; the buffer is checked by `slice_mut`.
+    unsafe {
+        with_instance(c, "fmi2SerializeFMUstate", |instance| {
+            if let Err(status) = instance.check_call(Call::SerializeFmuState) {
+                return to_fmi(status);
+            }
+            let Some(saved) = snapshot(state) else {
+                return to_fmi(instance.fail(Call::SerializeFmuState, "FMUstate is NULL or not a state of this FMU"));
+            };
+            let bytes = match instance.serialize(&saved.snapshot) {
+                Ok(bytes) => bytes,
+                Err(status) => return to_fmi(status),
+            };
+            if size != bytes.len() {
+                return to_fmi(instance.fail(
+                    Call::SerializeFmuState,
+                    &format!("size = {size}, but fmi2SerializedFMUstateSize gives {}", bytes.len()),
+                ));
+            }
+            let Some(buffer) = slice_mut(serialized.cast::<u8>(), size) else {
+                return null_argument(instance, Call::SerializeFmuState, "serializedState", size);
+            };
+            buffer.copy_from_slice(&bytes);
+            fmi2Status_fmi2OK
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+    c: fmi2Component,
+    serialized: *const fmi2Byte,
+    size: usize,
+    state: *mut fmi2FMUstate,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract; pointers are checked first.
+    unsafe {
+        with_instance(c, "fmi2DeSerializeFMUstate", |instance| {
+            if let Err(status) = instance.check_call(Call::DeSerializeFmuState) {
+                return to_fmi(status);
+            }
+            if state.is_null() || !state.is_aligned() {
+                return null_argument(instance, Call::DeSerializeFmuState, "FMUstate", 1);
+            }
+            let Some(bytes) = slice(serialized.cast::<u8>(), size) else {
+                return null_argument(instance, Call::DeSerializeFmuState, "serializedState", size);
+            };
+            match instance.deserialize(bytes) {
+                Ok(value) => {
+                    store_snapshot(state, value);
+                    fmi2Status_fmi2OK
+                }
+                Err(status) => to_fmi(status),
+            }
+        })
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Not supported: present, and answering fmi2Error with a reason
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
+    c: fmi2Component,
+    _unknown: *const fmi2ValueReference,
+    _n_unknown: usize,
+    _known: *const fmi2ValueReference,
+    _n_known: usize,
+    _dv_known: *const fmi2Real,
+    _dv_unknown: *mut fmi2Real,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract; no array is touched.
+    unsafe {
+        with_instance(c, "fmi2GetDirectionalDerivative", |i| {
+            to_fmi(i.unsupported(Call::GetDirectionalDerivative))
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+    c: fmi2Component,
+    _vr: *const fmi2ValueReference,
+    _nvr: usize,
+    _order: *const fmi2Integer,
+    _value: *const fmi2Real,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract; no array is touched.
+    unsafe {
+        with_instance(c, "fmi2SetRealInputDerivatives", |i| {
+            to_fmi(i.unsupported(Call::SetRealInputDerivatives))
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+    c: fmi2Component,
+    _vr: *const fmi2ValueReference,
+    _nvr: usize,
+    _order: *const fmi2Integer,
+    _value: *mut fmi2Real,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract; no array is touched.
+    unsafe {
+        with_instance(c, "fmi2GetRealOutputDerivatives", |i| {
+            to_fmi(i.unsupported(Call::GetRealOutputDerivatives))
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
+    // SAFETY: see the module's safety contract.
+    unsafe { with_instance(c, "fmi2CancelStep", |i| to_fmi(i.unsupported(Call::CancelStep))) }
+}
+
+// ---------------------------------------------------------------------------
+// Stepping and its status
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2DoStep(
+    c: fmi2Component,
+    current_communication_point: fmi2Real,
+    communication_step_size: fmi2Real,
+    _no_set_fmu_state_prior_to_current_point: fmi2Boolean,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract.
+    unsafe {
+        with_instance(c, "fmi2DoStep", |instance| {
+            status_of(instance.do_step(current_communication_point, communication_step_size))
+        })
+    }
+}
+
+unsafe fn status_query<T>(
+    c: fmi2Component,
+    name: &str,
+    value: *mut T,
+    body: impl FnOnce(&mut Instance) -> CallResult<T>,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract; `value` is checked first.
+    unsafe {
+        with_instance(c, name, |instance| {
+            if value.is_null() || !value.is_aligned() {
+                return null_argument(instance, Call::GetStatus, "value", 1);
+            }
+            match body(instance) {
+                Ok(v) => {
+                    *value = v;
+                    fmi2Status_fmi2OK
+                }
+                Err(status) => to_fmi(status),
+            }
+        })
+    }
+}
+
+fn kind_name(kind: fmi2StatusKind) -> String {
+    match kind {
+        fmi2StatusKind_fmi2DoStepStatus => "fmi2DoStepStatus".into(),
+        fmi2StatusKind_fmi2PendingStatus => "fmi2PendingStatus".into(),
+        fmi2StatusKind_fmi2LastSuccessfulTime => "fmi2LastSuccessfulTime".into(),
+        fmi2StatusKind_fmi2Terminated => "fmi2Terminated".into(),
+        other => format!("{other} (unknown)"),
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Status) -> fmi2Status {
+    // SAFETY: see the module's safety contract.
+    unsafe { status_query(c, "fmi2GetStatus", value, |i| Err(i.status_not_available(&kind_name(kind)))) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetRealStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Real) -> fmi2Status {
+    // SAFETY: see the module's safety contract.
+    unsafe {
+        status_query(c, "fmi2GetRealStatus", value, |i| {
+            if kind == fmi2StatusKind_fmi2LastSuccessfulTime {
+                i.last_successful_time()
+            } else {
+                Err(i.status_not_available(&kind_name(kind)))
+            }
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetIntegerStatus(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2Integer,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract.
+    unsafe { status_query(c, "fmi2GetIntegerStatus", value, |i| Err(i.status_not_available(&kind_name(kind)))) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetBooleanStatus(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2Boolean,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract.
+    unsafe {
+        status_query(c, "fmi2GetBooleanStatus", value, |i| {
+            if kind == fmi2StatusKind_fmi2Terminated {
+                i.terminated().map(fmi2Boolean::from)
+            } else {
+                Err(i.status_not_available(&kind_name(kind)))
+            }
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetStringStatus(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2String,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract.
+    unsafe { status_query(c, "fmi2GetStringStatus", value, |i| Err(i.status_not_available(&kind_name(kind)))) }
+}
+
+// The exports have exactly the signatures of the FMI headers' typedefs.
+const _: [(); 0] = {
+    let _: fmi2GetTypesPlatformTYPE = Some(fmi2GetTypesPlatform);
+    let _: fmi2GetVersionTYPE = Some(fmi2GetVersion);
+    let _: fmi2SetDebugLoggingTYPE = Some(fmi2SetDebugLogging);
+    let _: fmi2InstantiateTYPE = Some(fmi2Instantiate);
+    let _: fmi2FreeInstanceTYPE = Some(fmi2FreeInstance);
+    let _: fmi2SetupExperimentTYPE = Some(fmi2SetupExperiment);
+    let _: fmi2EnterInitializationModeTYPE = Some(fmi2EnterInitializationMode);
+    let _: fmi2ExitInitializationModeTYPE = Some(fmi2ExitInitializationMode);
+    let _: fmi2TerminateTYPE = Some(fmi2Terminate);
+    let _: fmi2ResetTYPE = Some(fmi2Reset);
+    let _: fmi2GetRealTYPE = Some(fmi2GetReal);
+    let _: fmi2GetIntegerTYPE = Some(fmi2GetInteger);
+    let _: fmi2GetBooleanTYPE = Some(fmi2GetBoolean);
+    let _: fmi2GetStringTYPE = Some(fmi2GetString);
+    let _: fmi2SetRealTYPE = Some(fmi2SetReal);
+    let _: fmi2SetIntegerTYPE = Some(fmi2SetInteger);
+    let _: fmi2SetBooleanTYPE = Some(fmi2SetBoolean);
+    let _: fmi2SetStringTYPE = Some(fmi2SetString);
+    let _: fmi2GetFMUstateTYPE = Some(fmi2GetFMUstate);
+    let _: fmi2SetFMUstateTYPE = Some(fmi2SetFMUstate);
+    let _: fmi2FreeFMUstateTYPE = Some(fmi2FreeFMUstate);
+    let _: fmi2SerializedFMUstateSizeTYPE = Some(fmi2SerializedFMUstateSize);
+    let _: fmi2SerializeFMUstateTYPE = Some(fmi2SerializeFMUstate);
+    let _: fmi2DeSerializeFMUstateTYPE = Some(fmi2DeSerializeFMUstate);
+    let _: fmi2GetDirectionalDerivativeTYPE = Some(fmi2GetDirectionalDerivative);
+    let _: fmi2SetRealInputDerivativesTYPE = Some(fmi2SetRealInputDerivatives);
+    let _: fmi2GetRealOutputDerivativesTYPE = Some(fmi2GetRealOutputDerivatives);
+    let _: fmi2DoStepTYPE = Some(fmi2DoStep);
+    let _: fmi2CancelStepTYPE = Some(fmi2CancelStep);
+    let _: fmi2GetStatusTYPE = Some(fmi2GetStatus);
+    let _: fmi2GetRealStatusTYPE = Some(fmi2GetRealStatus);
+    let _: fmi2GetIntegerStatusTYPE = Some(fmi2GetIntegerStatus);
+    let _: fmi2GetBooleanStatusTYPE = Some(fmi2GetBooleanStatus);
+    let _: fmi2GetStringStatusTYPE = Some(fmi2GetStringStatus);
+    []
+};

@@ -11,6 +11,7 @@ import math
 import fmpy
 import numpy as np
 import pytest
+from fmpy.validation import validate_fmu
 
 import conveyor_cases as cc
 
@@ -39,8 +40,8 @@ def rel_to_range(a, b, reference):
 # --- metadata ----------------------------------------------------------------
 
 def test_validate_fmu(fmu_path):
-    problems = fmpy.validate_fmu(str(fmu_path))
-    assert problems == [], "fmpy.validate_fmu found problems:\n" + "\n".join(problems)
+    problems = validate_fmu(str(fmu_path))
+    assert problems == [], "validate_fmu found problems:\n" + "\n".join(problems)
 
 
 def test_variables_documented_and_units_declared(fmu_path):
