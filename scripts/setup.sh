@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs what building and testing need, idempotently: libclang (for the
-# bindgen step of fmi-sys) and valgrind through apt when missing, and a Python
-# venv in .venv with fmpy, numpy, matplotlib and pytest.
+# bindgen step of fmi-sys) and valgrind through apt when missing, clippy and
+# rustfmt through rustup, and a Python venv in .venv with fmpy, numpy,
+# matplotlib and pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -16,6 +17,13 @@ if [ ${#need_apt[@]} -gt 0 ]; then
   $sudo_cmd apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq "${need_apt[@]}" >/dev/null
 fi
+
+for component in clippy rustfmt; do
+  if ! cargo "${component/rustfmt/fmt}" --version >/dev/null 2>&1 && command -v rustup >/dev/null; then
+    echo "setup: adding the Rust component $component"
+    rustup component add "$component"
+  fi
+done
 
 stamp=.venv/.requirements
 if [ ! -x .venv/bin/python ] || ! cmp -s scripts/requirements.txt "$stamp"; then

@@ -99,6 +99,7 @@ fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
 /// Runs `body` on the instance behind `c`: NULL and foreign pointers are
 /// refused, a panic becomes `fmi2Fatal`.
 unsafe fn with_instance(c: fmi2Component, name: &str, body: impl FnOnce(&mut Instance) -> fmi2Status) -> fmi2Status {
+    // SAFETY: `component` checks NULL, alignment and the tag itself.
     let Some(component) = (unsafe { component(c) }) else {
         return fmi2Status_fmi2Error;
     };
@@ -177,7 +178,10 @@ unsafe fn snapshot<'a>(state: fmi2FMUstate) -> Option<&'a mut StateBox> {
 }
 
 fn null_argument(instance: &mut Instance, call: Call, argument: &str, n: usize) -> fmi2Status {
-    to_fmi(instance.fail(call, &format!("{argument} is NULL (or misaligned) while its length is {n}")))
+    to_fmi(instance.fail(
+        call,
+        &format!("{argument} is NULL (or misaligned) while its length is {n}"),
+    ))
 }
 
 /// Stores a snapshot in the importer's FMU state slot, reusing the box that
@@ -296,9 +300,7 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
             for &pointer in pointers {
                 match text(pointer) {
                     Some(name) => names.push(name),
-                    None => {
-                        return to_fmi(instance.fail(Call::SetDebugLogging, "a category is NULL or not UTF-8"))
-                    }
+                    None => return to_fmi(instance.fail(Call::SetDebugLogging, "a category is NULL or not UTF-8")),
                 }
             }
             status_of(instance.set_debug_logging(logging_on != 0, &names))
@@ -330,13 +332,21 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
 #[no_mangle]
 pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
     // SAFETY: see the module's safety contract.
-    unsafe { with_instance(c, "fmi2EnterInitializationMode", |i| status_of(i.enter_initialization_mode())) }
+    unsafe {
+        with_instance(c, "fmi2EnterInitializationMode", |i| {
+            status_of(i.enter_initialization_mode())
+        })
+    }
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
     // SAFETY: see the module's safety contract.
-    unsafe { with_instance(c, "fmi2ExitInitializationMode", |i| status_of(i.exit_initialization_mode())) }
+    unsafe {
+        with_instance(c, "fmi2ExitInitializationMode", |i| {
+            status_of(i.exit_initialization_mode())
+        })
+    }
 }
 
 #[no_mangle]
@@ -377,9 +387,9 @@ pub unsafe extern "C" fn fmi2GetReal(
     // SAFETY: see the module's safety contract; arrays are checked by `arrays!`.
     unsafe {
         with_instance(c, "fmi2GetReal", |instance| {
-            arrays!(instance, Call::GetReal, vr, nvr, value, slice_mut, |vrs, values| status_of(
-                instance.get_real(vrs, values)
-            ))
+            arrays!(instance, Call::GetReal, vr, nvr, value, slice_mut, |vrs, values| {
+                status_of(instance.get_real(vrs, values))
+            })
         })
     }
 }
@@ -394,9 +404,9 @@ pub unsafe extern "C" fn fmi2GetInteger(
     // SAFETY: see the module's safety contract; arrays are checked by `arrays!`.
     unsafe {
         with_instance(c, "fmi2GetInteger", |instance| {
-            arrays!(instance, Call::GetInteger, vr, nvr, value, slice_mut, |vrs, values| status_of(
-                instance.get_integer(vrs, values)
-            ))
+            arrays!(instance, Call::GetInteger, vr, nvr, value, slice_mut, |vrs, values| {
+                status_of(instance.get_integer(vrs, values))
+            })
         })
     }
 }
@@ -433,9 +443,9 @@ pub unsafe extern "C" fn fmi2GetString(
     // SAFETY: see the module's safety contract; arrays are checked by `arrays!`.
     unsafe {
         with_instance(c, "fmi2GetString", |instance| {
-            arrays!(instance, Call::GetString, vr, nvr, value, slice_mut, |vrs, _values| status_of(
-                instance.string_variables(Call::GetString, vrs)
-            ))
+            arrays!(instance, Call::GetString, vr, nvr, value, slice_mut, |vrs, _values| {
+                status_of(instance.string_variables(Call::GetString, vrs))
+            })
         })
     }
 }
@@ -470,9 +480,9 @@ pub unsafe extern "C" fn fmi2SetInteger(
     // SAFETY: see the module's safety contract; arrays are checked by `arrays!`.
     unsafe {
         with_instance(c, "fmi2SetInteger", |instance| {
-            arrays!(instance, Call::SetInteger, vr, nvr, value, slice, |vrs, values| status_of(
-                instance.set_integer(vrs, values)
-            ))
+            arrays!(instance, Call::SetInteger, vr, nvr, value, slice, |vrs, values| {
+                status_of(instance.set_integer(vrs, values))
+            })
         })
     }
 }
@@ -505,9 +515,9 @@ pub unsafe extern "C" fn fmi2SetString(
     // SAFETY: see the module's safety contract; arrays are checked by `arrays!`.
     unsafe {
         with_instance(c, "fmi2SetString", |instance| {
-            arrays!(instance, Call::SetString, vr, nvr, value, slice, |vrs, _values| status_of(
-                instance.string_variables(Call::SetString, vrs)
-            ))
+            arrays!(instance, Call::SetString, vr, nvr, value, slice, |vrs, _values| {
+                status_of(instance.string_variables(Call::SetString, vrs))
+            })
         })
     }
 }
@@ -589,7 +599,10 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
                 return null_argument(instance, Call::SerializedFmuStateSize, "size", 1);
             }
             let Some(saved) = snapshot(state) else {
-                return to_fmi(instance.fail(Call::SerializedFmuStateSize, "FMUstate is NULL or not a state of this FMU"));
+                return to_fmi(instance.fail(
+                    Call::SerializedFmuStateSize,
+                    "FMUstate is NULL or not a state of this FMU",
+                ));
             };
             match instance.serialize(&saved.snapshot) {
                 Ok(bytes) => {
@@ -780,7 +793,11 @@ fn kind_name(kind: fmi2StatusKind) -> String {
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Status) -> fmi2Status {
     // SAFETY: see the module's safety contract.
-    unsafe { status_query(c, "fmi2GetStatus", value, |i| Err(i.status_not_available(&kind_name(kind)))) }
+    unsafe {
+        status_query(c, "fmi2GetStatus", value, |i| {
+            Err(i.status_not_available(&kind_name(kind)))
+        })
+    }
 }
 
 #[no_mangle]
@@ -804,7 +821,11 @@ pub unsafe extern "C" fn fmi2GetIntegerStatus(
     value: *mut fmi2Integer,
 ) -> fmi2Status {
     // SAFETY: see the module's safety contract.
-    unsafe { status_query(c, "fmi2GetIntegerStatus", value, |i| Err(i.status_not_available(&kind_name(kind)))) }
+    unsafe {
+        status_query(c, "fmi2GetIntegerStatus", value, |i| {
+            Err(i.status_not_available(&kind_name(kind)))
+        })
+    }
 }
 
 #[no_mangle]
@@ -832,7 +853,11 @@ pub unsafe extern "C" fn fmi2GetStringStatus(
     value: *mut fmi2String,
 ) -> fmi2Status {
     // SAFETY: see the module's safety contract.
-    unsafe { status_query(c, "fmi2GetStringStatus", value, |i| Err(i.status_not_available(&kind_name(kind)))) }
+    unsafe {
+        status_query(c, "fmi2GetStringStatus", value, |i| {
+            Err(i.status_not_available(&kind_name(kind)))
+        })
+    }
 }
 
 // The exports have exactly the signatures of the FMI headers' typedefs.

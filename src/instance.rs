@@ -6,7 +6,9 @@
 use crate::model::{Dof, Outputs, Params, Plant};
 use crate::simulation::{Event, Simulation};
 use crate::state::{self, SavedState};
-use crate::variables::{slot, start_params, start_valve_command, Causality, Kind, Slot, Var, DEFAULT_TOLERANCE, LOG_CATEGORIES};
+use crate::variables::{
+    slot, start_params, start_valve_command, Causality, Kind, Slot, Var, DEFAULT_TOLERANCE, LOG_CATEGORIES,
+};
 
 /// Status of a call, as FMI knows it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
@@ -189,7 +191,10 @@ pub struct Instance {
 
 impl std::fmt::Debug for Instance {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Instance").field("name", &self.name).field("state", &self.state).finish()
+        f.debug_struct("Instance")
+            .field("name", &self.name)
+            .field("state", &self.state)
+            .finish()
     }
 }
 
@@ -254,7 +259,11 @@ impl Instance {
     /// A panic was caught: nothing about this instance can be trusted.
     pub fn fatal(&mut self, call: &str, message: &str) {
         self.state.phase = Phase::Fatal;
-        self.log(Status::Fatal, Category::Error, &format!("{call}: internal error: {message}"));
+        self.log(
+            Status::Fatal,
+            Category::Error,
+            &format!("{call}: internal error: {message}"),
+        );
     }
 
     /// Checks the call against the phase table.
@@ -264,10 +273,17 @@ impl Instance {
         }
         let phase = self.state.phase;
         if phase == Phase::Fatal {
-            self.log(Status::Error, Category::Error, &format!("{}: the instance is in the Fatal state", call.name()));
+            self.log(
+                Status::Error,
+                Category::Error,
+                &format!("{}: the instance is in the Fatal state", call.name()),
+            );
             return Err(Status::Error);
         }
-        Err(self.fail(call, &format!("illegal call sequence: not allowed in the {phase:?} state")))
+        Err(self.fail(
+            call,
+            &format!("illegal call sequence: not allowed in the {phase:?} state"),
+        ))
     }
 
     pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> CallResult<()> {
@@ -309,7 +325,10 @@ impl Instance {
         }
         if let Some(stop) = stop {
             if !(stop.is_finite() && stop >= start) {
-                return Err(self.fail(call, &format!("stopTime = {stop} must be finite and >= startTime = {start}")));
+                return Err(self.fail(
+                    call,
+                    &format!("stopTime = {stop} must be finite and >= startTime = {start}"),
+                ));
             }
         }
         self.state.tolerance = tolerance.unwrap_or(DEFAULT_TOLERANCE);
@@ -388,14 +407,26 @@ impl Instance {
             Some(simulation) => Ok(simulation.outputs()),
             None => {
                 let plant = self.plant()?;
-                Ok(Simulation::new(plant, self.state.start_time, self.state.tolerance, self.state.valve_command)
-                    .outputs())
+                Ok(Simulation::new(
+                    plant,
+                    self.state.start_time,
+                    self.state.tolerance,
+                    self.state.valve_command,
+                )
+                .outputs())
             }
         }
     }
 
     /// Reads variables of one kind into `values` via `read`.
-    fn get<T>(&mut self, call: Call, kind: Kind, vrs: &[u32], values: &mut [T], read: fn(Slot, &Snapshot, &Outputs) -> T) -> CallResult<()> {
+    fn get<T>(
+        &mut self,
+        call: Call,
+        kind: Kind,
+        vrs: &[u32],
+        values: &mut [T],
+        read: fn(Slot, &Snapshot, &Outputs) -> T,
+    ) -> CallResult<()> {
         self.check(call)?;
         let mut outputs: Option<Outputs> = None;
         for (vr, value) in vrs.iter().zip(values.iter_mut()) {
@@ -415,29 +446,47 @@ impl Instance {
     }
 
     pub fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> CallResult<()> {
-        self.get(Call::GetReal, Kind::Real, vrs, values, |slot, state, outputs| match slot {
-            Slot::RealParameter(field) => *field(&mut state.params.clone()),
-            Slot::Calculated(compute) => compute(&state.params),
-            Slot::ValveCommand => state.valve_command,
-            Slot::RealOutput(read) => read(outputs),
-            _ => unreachable!("kinds are checked by lookup"),
-        })
+        self.get(
+            Call::GetReal,
+            Kind::Real,
+            vrs,
+            values,
+            |slot, state, outputs| match slot {
+                Slot::RealParameter(field) => *field(&mut state.params.clone()),
+                Slot::Calculated(compute) => compute(&state.params),
+                Slot::ValveCommand => state.valve_command,
+                Slot::RealOutput(read) => read(outputs),
+                _ => unreachable!("kinds are checked by lookup"),
+            },
+        )
     }
 
     pub fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> CallResult<()> {
-        self.get(Call::GetInteger, Kind::Integer, vrs, values, |slot, state, outputs| match slot {
-            Slot::Dof => state.dof,
-            Slot::IntegerParameter(field) => *field(&mut state.params.clone()),
-            Slot::Passes => outputs.passes.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32,
-            _ => unreachable!("kinds are checked by lookup"),
-        })
+        self.get(
+            Call::GetInteger,
+            Kind::Integer,
+            vrs,
+            values,
+            |slot, state, outputs| match slot {
+                Slot::Dof => state.dof,
+                Slot::IntegerParameter(field) => *field(&mut state.params.clone()),
+                Slot::Passes => outputs.passes.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32,
+                _ => unreachable!("kinds are checked by lookup"),
+            },
+        )
     }
 
     pub fn get_boolean(&mut self, vrs: &[u32], values: &mut [bool]) -> CallResult<()> {
-        self.get(Call::GetBoolean, Kind::Boolean, vrs, values, |slot, _, outputs| match slot {
-            Slot::Engaged => outputs.engaged,
-            _ => unreachable!("kinds are checked by lookup"),
-        })
+        self.get(
+            Call::GetBoolean,
+            Kind::Boolean,
+            vrs,
+            values,
+            |slot, _, outputs| match slot {
+                Slot::Engaged => outputs.engaged,
+                _ => unreachable!("kinds are checked by lookup"),
+            },
+        )
     }
 
     /// Checks that a variable may be set now.
@@ -446,7 +495,10 @@ impl Instance {
         match info.causality {
             Causality::Parameter if self.state.phase == Phase::StepComplete => Err(self.fail(
                 call,
-                &format!("{} is a fixed parameter and cannot be set after initialization", Self::describe(var)),
+                &format!(
+                    "{} is a fixed parameter and cannot be set after initialization",
+                    Self::describe(var)
+                ),
             )),
             Causality::Parameter | Causality::Input => Ok(()),
             Causality::CalculatedParameter | Causality::Output => Err(self.fail(
@@ -619,7 +671,10 @@ impl Instance {
         if let Err(status) = self.check(Call::GetStatus) {
             return status;
         }
-        self.fail(Call::GetStatus, &format!("status kind {kind} is not provided (doStep never returns fmi2Pending)"))
+        self.fail(
+            Call::GetStatus,
+            &format!("status kind {kind} is not provided (doStep never returns fmi2Pending)"),
+        )
     }
 
     pub fn get_state(&mut self) -> CallResult<Snapshot> {
@@ -654,10 +709,18 @@ impl Instance {
 
 fn describe_event(event: Event) -> String {
     match event {
-        Event::Zone { t, engaged: true, passes } => {
+        Event::Zone {
+            t,
+            engaged: true,
+            passes,
+        } => {
             format!("t = {t:.9} s: a roller enters a slot of the cross ({passes} passes completed)")
         }
-        Event::Zone { t, engaged: false, passes } => {
+        Event::Zone {
+            t,
+            engaged: false,
+            passes,
+        } => {
             format!("t = {t:.9} s: the roller leaves the cross, dwell ({passes} passes completed)")
         }
         Event::ValveAtRest { t, centred: true, .. } => format!("t = {t:.9} s: the spool is centred (supply blocked)"),

@@ -5,11 +5,11 @@
 
 use nalgebra::SVector;
 
+use crate::codec::{DecodeError, Reader, Writer};
 use crate::model::one_dof::OneDof;
 use crate::model::two_dof::TwoDof;
 use crate::model::{hydraulics::Valve, Dof, Mode, Outputs, Plant};
-use crate::codec::{DecodeError, Reader, Writer};
-use crate::solver::{OdeSystem, Rodas4, SolverError, StepEnd, Stats};
+use crate::solver::{OdeSystem, Rodas4, SolverError, Stats, StepEnd};
 
 /// Steps one call of [`Simulation::advance_to`] may take before it gives up.
 const MAX_STEPS_PER_ADVANCE: u64 = 2_000_000;
@@ -35,7 +35,10 @@ impl std::fmt::Display for SimulationError {
         match self {
             SimulationError::Solver(e) => e.fmt(f),
             SimulationError::TooManySteps { t } => {
-                write!(f, "more than {MAX_STEPS_PER_ADVANCE} integrator steps in one call, stopped at t = {t} s")
+                write!(
+                    f,
+                    "more than {MAX_STEPS_PER_ADVANCE} integrator steps in one call, stopped at t = {t} s"
+                )
             }
         }
     }
@@ -315,7 +318,14 @@ impl Simulation {
     /// Reads a simulation of `plant` written by [`Simulation::encode`].
     pub fn decode(plant: Plant, r: &mut Reader) -> Result<Self, DecodeError> {
         let t = r.finite("communication time")?;
-        let mode = plant.mode_at(0.0, Valve { t0: 0.0, u0: 0.0, command: 0.0 });
+        let mode = plant.mode_at(
+            0.0,
+            Valve {
+                t0: 0.0,
+                u0: 0.0,
+                command: 0.0,
+            },
+        );
         let variant = match plant.dof {
             Dof::One => Variant::One(Run::decode(OneDof { plant, mode }, r)?),
             Dof::Two => Variant::Two(Run::decode(TwoDof { plant, mode }, r)?),

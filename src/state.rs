@@ -35,13 +35,40 @@ fn phase_of(code: i64) -> Result<Phase, DecodeError> {
 
 fn encode_params(w: &mut Writer, p: &Params) {
     w.f64s(&[
-        p.v_g, p.b_d, p.c1, p.c2, p.z1, p.z2, p.p0, p.pg_mean, p.pg_amp, p.pg_omega, p.r1_closed, p.r1_open,
-        p.r2_closed, p.r2_open, p.t_open, p.dp_lam, p.g_cav,
+        p.v_g,
+        p.b_d,
+        p.c1,
+        p.c2,
+        p.z1,
+        p.z2,
+        p.p0,
+        p.pg_mean,
+        p.pg_amp,
+        p.pg_omega,
+        p.r1_closed,
+        p.r1_open,
+        p.r2_closed,
+        p.r2_open,
+        p.t_open,
+        p.dp_lam,
+        p.g_cav,
     ]);
     w.i64(i64::from(p.n_slots));
     w.i64(i64::from(p.n_rollers));
     w.f64s(&[
-        p.alpha0, p.i13, p.i_out, p.r10, p.i_m1, p.i_a, p.i_gears2, p.m_conveyor, p.f_n, p.f, p.v_eps, p.k_t, p.b_t,
+        p.alpha0,
+        p.i13,
+        p.i_out,
+        p.r10,
+        p.i_m1,
+        p.i_a,
+        p.i_gears2,
+        p.m_conveyor,
+        p.f_n,
+        p.f,
+        p.v_eps,
+        p.k_t,
+        p.b_t,
     ]);
 }
 
@@ -128,7 +155,9 @@ pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
     r.raw(MAGIC.len())?;
     let version = r.u64()?;
     if version != FORMAT_VERSION {
-        return Err(format!("format version {version}, this FMU reads version {FORMAT_VERSION}"));
+        return Err(format!(
+            "format version {version}, this FMU reads version {FORMAT_VERSION}"
+        ));
     }
     let guid_len = r.u64()?;
     if guid_len != GUID.len() as u64 || r.raw(GUID.len())? != GUID.as_bytes() {
@@ -148,7 +177,7 @@ pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
     let clamp_warned = r.bool()?;
     let has_stop = r.bool()?;
     let stop = r.finite("stop time")?;
-    if !(0.0..=1.0).contains(&valve_command) || !(tolerance > 0.0 && tolerance < 1.0) {
+    if !((0.0..=1.0).contains(&valve_command) && tolerance > 0.0 && tolerance < 1.0) {
         return Err("valve_command or tolerance out of range".into());
     }
     let simulation = if r.bool()? {

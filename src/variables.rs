@@ -210,16 +210,19 @@ mod tests {
     #[test]
     fn every_variable_has_a_slot_of_its_kind_and_causality() {
         for info in VARIABLES.iter() {
-            let ok = match (slot(info.var), info.kind, info.causality) {
-                (Slot::Dof | Slot::IntegerParameter(_), Kind::Integer, Causality::Parameter) => true,
-                (Slot::RealParameter(_), Kind::Real, Causality::Parameter) => true,
-                (Slot::Calculated(_), Kind::Real, Causality::CalculatedParameter) => true,
-                (Slot::ValveCommand, Kind::Real, Causality::Input) => true,
-                (Slot::RealOutput(_), Kind::Real, Causality::Output) => true,
-                (Slot::Engaged, Kind::Boolean, Causality::Output) => true,
-                (Slot::Passes, Kind::Integer, Causality::Output) => true,
-                _ => false,
-            };
+            let ok = matches!(
+                (slot(info.var), info.kind, info.causality),
+                (
+                    Slot::Dof | Slot::IntegerParameter(_),
+                    Kind::Integer,
+                    Causality::Parameter
+                ) | (Slot::RealParameter(_), Kind::Real, Causality::Parameter)
+                    | (Slot::Calculated(_), Kind::Real, Causality::CalculatedParameter)
+                    | (Slot::ValveCommand, Kind::Real, Causality::Input)
+                    | (Slot::RealOutput(_), Kind::Real, Causality::Output)
+                    | (Slot::Engaged, Kind::Boolean, Causality::Output)
+                    | (Slot::Passes, Kind::Integer, Causality::Output)
+            );
             assert!(ok, "{} is wired to the wrong kind of slot", info.name);
         }
     }

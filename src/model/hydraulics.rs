@@ -13,7 +13,10 @@ pub fn orifice(dp: f64, r: f64, dp_lam: f64) -> (f64, f64) {
     } else {
         let q_lam = (dp_lam / r).sqrt();
         let s = dp / dp_lam;
-        (q_lam * s * (1.25 - 0.25 * s * s), q_lam / dp_lam * (1.25 - 0.75 * s * s))
+        (
+            q_lam * s * (1.25 - 0.25 * s * s),
+            q_lam / dp_lam * (1.25 - 0.75 * s * s),
+        )
     }
 }
 
@@ -178,12 +181,20 @@ mod tests {
 
     #[test]
     fn spool_ramps_at_the_rate_limit_and_rests_at_the_command() {
-        let valve = Valve { t0: 0.0, u0: 0.0, command: 1.0 };
+        let valve = Valve {
+            t0: 0.0,
+            u0: 0.0,
+            command: 1.0,
+        };
         assert!((valve.kink_time(0.04) - 0.04).abs() < 1e-15);
         assert!((valve.opening(0.02, 0.04).0 - 0.5).abs() < 1e-15);
         let rest = valve.at_rest(0.04);
         assert!(!rest.is_moving() && rest.u0 == 1.0 && !rest.is_centred());
-        let closing = Valve { t0: 1.0, u0: 0.5, command: 0.0 };
+        let closing = Valve {
+            t0: 1.0,
+            u0: 0.5,
+            command: 0.0,
+        };
         assert!((closing.kink_time(0.04) - 1.02).abs() < 1e-15);
         assert!(!closing.is_centred() && closing.at_rest(0.04).is_centred());
     }

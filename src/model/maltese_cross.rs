@@ -169,7 +169,10 @@ mod tests {
             assert!(hi > lo);
             let below = cross.kinematics(zone, hi);
             let above = cross.kinematics(zone + 1, hi);
-            assert!((below.beta - above.beta).abs() < 1e-12, "beta jumps at the top of zone {zone}");
+            assert!(
+                (below.beta - above.beta).abs() < 1e-12,
+                "beta jumps at the top of zone {zone}"
+            );
             assert!(below.i3.abs() < 1e-12 && above.i3.abs() < 1e-12);
             assert_eq!(cross.zone_bounds(zone + 1).0, hi);
         }

@@ -163,7 +163,12 @@ impl<const N: usize> Rodas4<N> {
         let (jacobian, dfdt) = system.jacobian(self.t, &self.y);
         self.stats.rhs_evaluations += 1;
         self.stats.jacobian_evaluations += 1;
-        if !f0.iter().chain(jacobian.iter()).chain(dfdt.iter()).all(|v| v.is_finite()) {
+        if !f0
+            .iter()
+            .chain(jacobian.iter())
+            .chain(dfdt.iter())
+            .all(|v| v.is_finite())
+        {
             return Err(SolverError::NonFiniteState { t: self.t });
         }
         let nominal = system.nominal();
@@ -206,7 +211,10 @@ impl<const N: usize> Rodas4<N> {
             let factor = (err.powf(0.25) / SAFETY).clamp(1.0, 1.0 / MIN_FACTOR);
             self.h_next = if err.is_finite() { h / factor } else { h * MIN_FACTOR };
             if self.h_next < h_min {
-                return Err(SolverError::StepSizeUnderflow { t: self.t, h: self.h_next });
+                return Err(SolverError::StepSizeUnderflow {
+                    t: self.t,
+                    h: self.h_next,
+                });
             }
         }
     }
@@ -238,7 +246,11 @@ impl<const N: usize> Rodas4<N> {
             if b - a <= 4.0 * f64::EPSILON * b.abs().max(1.0) {
                 break;
             }
-            let c = if ga > 0.0 && gb < 0.0 { (a * gb - b * ga) / (gb - ga) } else { 0.5 * (a + b) };
+            let c = if ga > 0.0 && gb < 0.0 {
+                (a * gb - b * ga) / (gb - ga)
+            } else {
+                0.5 * (a + b)
+            };
             let c = if c > a && c < b { c } else { 0.5 * (a + b) };
             let gc = indicator(c);
             if gc < 0.0 {
@@ -292,9 +304,7 @@ impl<const N: usize> Rodas4<N> {
         };
         let k1 = solve(f0 + dfdt * (h * D1))?;
         let k2 = solve(rhs(t + C2 * h, &(y + k1 * A21)) + dfdt * (h * D2) + k1 * (C21 / h))?;
-        let k3 = solve(
-            rhs(t + C3 * h, &(y + k1 * A31 + k2 * A32)) + dfdt * (h * D3) + (k1 * C31 + k2 * C32) / h,
-        )?;
+        let k3 = solve(rhs(t + C3 * h, &(y + k1 * A31 + k2 * A32)) + dfdt * (h * D3) + (k1 * C31 + k2 * C32) / h)?;
         let k4 = solve(
             rhs(t + C4 * h, &(y + k1 * A41 + k2 * A42 + k3 * A43))
                 + dfdt * (h * D4)
@@ -311,7 +321,11 @@ impl<const N: usize> Rodas4<N> {
             sum += (k6[i] / scale).powi(2);
         }
         let err = (sum / N as f64).sqrt();
-        let err = if y_new.iter().all(|v| v.is_finite()) { err } else { f64::INFINITY };
+        let err = if y_new.iter().all(|v| v.is_finite()) {
+            err
+        } else {
+            f64::INFINITY
+        };
         Ok(Attempt {
             y: y_new,
             err,

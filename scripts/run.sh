@@ -1,0 +1,7 @@
+#!/usr/bin/env bash
+# The main job: builds the FMU and runs the paper's scenarios through fmpy,
+# writing CSV results and PNG plots into out/.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/build_fmu.sh
+.venv/bin/python scripts/run_paper.py --fmu dist/ShellConveyor.fmu --out out

@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Runs every test: formatting and lints, the Rust model and C-API tests, the
+# C-API lifecycle under valgrind, and the fmpy tests against the packed FMU.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+
+echo "== cargo fmt, clippy"
+cargo fmt --all --check
+cargo clippy --all-targets --locked -q -- -D warnings
+
+echo "== Rust tests (model, solver, C API)"
+cargo test --release --locked
+
+echo "== C API under valgrind (one lifecycle per model, saved states, leaks)"
+test_binary=$(cargo test --release --locked --test c_api --no-run --message-format=json 2>/dev/null |
+  .venv/bin/python -c 'import json, sys
+for line in sys.stdin:
+    m = json.loads(line)
+    if m.get("reason") == "compiler-artifact" and m["target"]["name"] == "c_api" and m.get("executable"):
+        print(m["executable"])')
+valgrind -q --error-exitcode=1 --leak-check=full --show-possibly-lost=no --errors-for-leak-kinds=definite,indirect \
+  "$test_binary" --exact full_lifecycle_of_both_models --test-threads 1
+
+echo "== FMU package and fmpy tests"
+bash scripts/build_fmu.sh
+.venv/bin/fmpy validate dist/ShellConveyor.fmu
+.venv/bin/python -m pytest tests/python -q

@@ -1,0 +1,553 @@
+#!/usr/bin/env python3
+"""External valve controller for the ShellConveyor FMU: an fmpy master loop.
+
+The controller drives the input `valve_command` of the co-simulation FMU
+through fmpy's FMU2Slave:
+
+  open (command 1) -> a roller pass completes (output `passes` increments)
+  -> close (command 0) at that instant -> keep closed for a loading pause
+  -> reopen -> ... until N passes are done; after the last pass the valve
+  stays closed for one more pause and the run ends.
+
+Event-exact switching by rollback. At the start of every communication step
+the controller saves the FMU state (fmi2GetFMUstate). When `passes` has
+changed at the end of a step, the pass ended somewhere inside it: the
+controller restores the saved state and bisects the step (restore, doStep
+to the midpoint, look at `passes`) until the bracket [lo, hi] is at most
+1e-6 s wide, then steps exactly to hi (the first time known to lie after the
+end of the pass) and closes the valve there. States it no longer needs are
+freed at once. doStep is called with noSetFMUStatePriorToCurrentPoint =
+false because the controller may go back.
+
+Communication points: the grid k*step, plus the switching times (close at
+the located pass end, reopen at close + pause), which are stepped to
+exactly; after a switch the master returns to the grid.
+
+Usage:
+  .venv/bin/python scripts/valve_controller.py [--fmu PATH] [--dof 1|2]
+      [--step 1e-3] [--passes 3] [--pause 2.0] [--load-case empty_clean]
+      [--out out/]
+
+Writes <out>/valve_controller_dof<d>_<case>.csv (one row per communication
+point) and .png (x_conv, omega1, p1 and p2, valve_opening vs time) and
+prints a summary: switching times, rest positions, final displacement, and
+the behaviour after each close that MODEL.md §3.1 describes (swing-back,
+outlet pressure peak, net motor angle, creep).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import shutil
+import sys
+import time as _time
+from ctypes import byref
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import (FMU2Slave, defaultCallbacks, fmi2CallbackFunctions,
+                       fmi2CallbackLoggerTYPE)
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import conveyor_cases as cc  # noqa: E402  (load-case table, MODEL.md §5)
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_FMU = REPO_ROOT / "dist" / "ShellConveyor.fmu"
+
+# Bisection stops when the bracket of the pass end is this narrow [s].
+SWITCH_TOLERANCE = 1e-6
+
+# Outputs recorded at every accepted communication point.
+REAL_OUTPUTS = ("x_conv", "v_conv", "phi1", "omega1", "alpha", "p1", "p2",
+                "valve_opening", "M_M", "Q1", "Q2")
+COLUMNS = ("time", "valve_command") + REAL_OUTPUTS + ("engaged", "passes")
+
+# The FMU's logEvents message at the end of a pass.
+_PASS_END_RE = re.compile(r"t = ([0-9.eE+-]+) s: the roller leaves the cross")
+
+
+class ConveyorSlave:
+    """The FMU as an FMU2Slave, addressed by variable name.
+
+    Extracting the archive once and instantiating several times (the tests
+    do) is cheap; pass `unzipdir` and `model_description` to reuse them.
+    """
+
+    def __init__(self, fmu_path=DEFAULT_FMU, unzipdir=None, model_description=None,
+                 instance_name="valve_controller", log_events=False):
+        self.fmu_path = Path(fmu_path)
+        self.model_description = model_description or read_model_description(str(self.fmu_path))
+        self._owns_unzipdir = unzipdir is None
+        self.unzipdir = unzipdir or extract(str(self.fmu_path))
+        md = self.model_description
+        self.variables = {v.name: v for v in md.modelVariables}
+        self.slave = FMU2Slave(guid=md.guid, unzipDirectory=self.unzipdir,
+                               modelIdentifier=md.coSimulation.modelIdentifier,
+                               instanceName=instance_name)
+        self._real_vrs = [self.vr(n) for n in REAL_OUTPUTS]
+        self._vr_passes = self.vr("passes")
+        self._vr_engaged = self.vr("engaged")
+        self._vr_command = self.vr("valve_command")
+        self.instantiated = False
+        # Bookkeeping of FMU states, so that leaks show.
+        self.states_live = 0
+        self.states_max = 0
+        # log_events: collect the FMU's logEvents messages in self.log.
+        self.log_events = log_events
+        self.log: list[str] = []
+        self._callbacks = None
+
+    def vr(self, name: str) -> int:
+        return self.variables[name].valueReference
+
+    def default_tolerance(self) -> float:
+        de = self.model_description.defaultExperiment
+        return float(de.tolerance) if de is not None and de.tolerance else 1e-6
+
+    # --- life cycle ---------------------------------------------------------
+
+    def start(self, parameters: dict, start_time: float = 0.0, tolerance: float | None = None,
+              valve_command: float = 1.0) -> None:
+        """instantiate, set parameters, setupExperiment, initialise."""
+        s = self.slave
+        if self.log_events:
+            def logger(env, instance, status, category, message):
+                self.log.append(message.decode("utf-8", "replace"))
+            cb = fmi2CallbackFunctions()
+            cb.logger = fmi2CallbackLoggerTYPE(logger)
+            cb.allocateMemory = defaultCallbacks.allocateMemory
+            cb.freeMemory = defaultCallbacks.freeMemory
+            try:  # fmpy formats the variadic message through a C proxy
+                from fmpy.logging import addLoggerProxy
+                addLoggerProxy(byref(cb))
+            except Exception:  # pragma: no cover - the messages have no % arguments
+                pass
+            self._callbacks = cb  # keep alive as long as the instance
+            s.instantiate(callbacks=cb, loggingOn=False)
+            # This FMU starts with every category flagged on and
+            # fmi2SetDebugLogging(true, [c]) only adds c to them: switch all
+            # off first, then logEvents on (else solver statistics flood in).
+            s.setDebugLogging(False, [])
+            s.setDebugLogging(True, ["logEvents"])
+        else:
+            s.instantiate()
+        self.instantiated = True
+        s.setupExperiment(tolerance=tolerance if tolerance is not None else self.default_tolerance(),
+                          startTime=start_time)
+        for name, value in parameters.items():
+            self.set(name, value)
+        self.set("valve_command", valve_command)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+
+    def stop(self) -> None:
+        if self.instantiated:
+            self.slave.terminate()
+            self.slave.freeInstance()
+            self.instantiated = False
+
+    def close(self) -> None:
+        self.stop()
+        if self._owns_unzipdir and self.unzipdir is not None:
+            shutil.rmtree(self.unzipdir, ignore_errors=True)
+            self.unzipdir = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # --- values -------------------------------------------------------------
+
+    def set(self, name: str, value) -> None:
+        v = self.variables[name]
+        if v.type == "Real":
+            self.slave.setReal([v.valueReference], [float(value)])
+        elif v.type in ("Integer", "Enumeration"):
+            self.slave.setInteger([v.valueReference], [int(value)])
+        elif v.type == "Boolean":
+            self.slave.setBoolean([v.valueReference], [bool(value)])
+        else:
+            raise TypeError(f"{name}: unsupported type {v.type}")
+
+    def get(self, name: str):
+        v = self.variables[name]
+        if v.type == "Real":
+            return self.slave.getReal([v.valueReference])[0]
+        if v.type in ("Integer", "Enumeration"):
+            return self.slave.getInteger([v.valueReference])[0]
+        if v.type == "Boolean":
+            return bool(self.slave.getBoolean([v.valueReference])[0])
+        raise TypeError(f"{name}: unsupported type {v.type}")
+
+    def passes(self) -> int:
+        return self.slave.getInteger([self._vr_passes])[0]
+
+    def set_command(self, command: float) -> None:
+        self.slave.setReal([self._vr_command], [float(command)])
+
+    def outputs(self) -> tuple:
+        """(real outputs..., engaged, passes) in the order of REAL_OUTPUTS."""
+        reals = self.slave.getReal(self._real_vrs)
+        engaged = bool(self.slave.getBoolean([self._vr_engaged])[0])
+        return tuple(reals) + (engaged, self.passes())
+
+    # --- stepping -----------------------------------------------------------
+
+    def do_step(self, t: float, h: float) -> None:
+        # The master may restore an earlier state: tell the FMU so.
+        self.slave.doStep(t, h, noSetFMUStatePriorToCurrentPoint=False)
+
+    def get_state(self):
+        state = self.slave.getFMUstate()
+        self.states_live += 1
+        self.states_max = max(self.states_max, self.states_live)
+        return state
+
+    def set_state(self, state) -> None:
+        self.slave.setFMUstate(state)
+
+    def free_state(self, state) -> None:
+        self.slave.freeFMUstate(state)
+        self.states_live -= 1
+
+    def pass_end_events(self) -> list[float]:
+        """Times of 'the roller leaves the cross' in the event log (unique, sorted).
+
+        The FMU logs an event whenever its integrator crosses it, so a step
+        that is rolled back and repeated logs it again; the times agree.
+        """
+        times = set()
+        for m in self.log:
+            hit = _PASS_END_RE.search(m)
+            if hit:
+                times.add(float(hit.group(1)))
+        return sorted(times)
+
+
+@dataclass
+class Cycle:
+    """One pass and the closed period after it."""
+    index: int                 # pass number, 1..N
+    t_open: float              # time the valve was (re)opened before this pass
+    t_engage: float            # first communication point with engaged true after t_open
+    t_close: float             # located end of the pass: valve closed here
+    bracket: float             # width of the final bisection bracket [s]
+    t_reopen: float            # end of the pause (reopened here unless it is the last pass)
+    x_close: float             # x_conv at t_close
+    x_rest: float              # x_conv at the end of the pause
+    x_rest_dev: float          # max |x_conv - k*x_step| while closed
+    omega_swing_min: float     # min omega1 while closed (swing-back)
+    t_swing_min: float
+    p2_peak: float             # max p2 while closed
+    t_p2_peak: float
+    p1_min_closed: float
+    p2_min_closed: float
+    phi_net: float             # phi1(t_reopen) - phi1(t_close)
+    omega_end: float           # omega1 at the end of the pause
+    creep: float               # mean omega1 over the last 20 % of the pause
+    swing_backs: int           # negative omega1 lobes with min below -1 rad/s
+    engaged_while_closed: bool
+    passes_changed_while_closed: bool
+
+
+@dataclass
+class ControllerResult:
+    dof: int
+    step: float
+    pause: float
+    load_case: str
+    n_passes: int
+    tolerance: float
+    x_step: float
+    data: np.ndarray                      # structured array, COLUMNS
+    cycles: list = field(default_factory=list)
+    doStep_calls: int = 0
+    rollbacks: int = 0
+    wall_time: float = 0.0
+
+    @property
+    def switch_times(self) -> list:
+        return [c.t_close for c in self.cycles]
+
+    @property
+    def reopen_times(self) -> list:
+        return [c.t_reopen for c in self.cycles[:-1]]
+
+    @property
+    def final_x(self) -> float:
+        return float(self.data["x_conv"][-1])
+
+
+def case_parameters(load_case: str, dof: int) -> dict:
+    params = {"dof": int(dof)}
+    params.update(cc.LOAD_CASES[load_case])
+    return params
+
+
+def _grid_after(t: float, h: float) -> float:
+    """The first grid point k*h strictly after t (beyond rounding)."""
+    k = math.floor(t / h + 1e-9) + 1
+    return k * h
+
+
+def run(fmu_path=DEFAULT_FMU, dof: int = 1, step: float = 1e-3, passes: int = 3,
+        pause: float = 2.0, load_case: str = "empty_clean", tolerance: float | None = None,
+        t_max: float | None = None, slave: ConveyorSlave | None = None) -> ControllerResult:
+    """Run the open/close cycle on the FMU; returns all communication points.
+
+    `slave` (a ConveyorSlave not yet started) lets callers reuse one
+    extraction of the FMU; otherwise the FMU is extracted and removed here.
+    """
+    if not (step > 0 and passes >= 1 and pause > 0):
+        raise ValueError("need step > 0, passes >= 1, pause > 0")
+    own = slave is None
+    if own:
+        slave = ConveyorSlave(fmu_path)
+    wall0 = _time.perf_counter()
+    try:
+        tol = tolerance if tolerance is not None else slave.default_tolerance()
+        slave.start(case_parameters(load_case, dof), tolerance=tol, valve_command=1.0)
+        x_step = slave.get("x_step")
+        if t_max is None:
+            t_max = passes * (15.0 + pause) + 10.0   # a stalled motor must not loop forever
+
+        rows = []
+        command = 1.0
+
+        def record(t):
+            rows.append((t, command) + slave.outputs())
+
+        t = 0.0
+        record(t)
+        n_calls = 0
+        n_rollbacks = 0
+        done = 0                  # passes completed
+        t_open = 0.0
+        t_reopen_due = None       # scheduled reopen (or end of run after the last pass)
+        closes = []               # (t_close, bracket, t_open)
+        passes_seen = slave.passes()
+        state = None
+        try:
+            while True:
+                # Next communication point: the grid, or a scheduled switch.
+                t_next = _grid_after(t, step)
+                if t_reopen_due is not None and t_reopen_due <= t_next + 1e-12:
+                    t_next = t_reopen_due
+                if t_next > t_max:
+                    raise RuntimeError(f"t_max = {t_max} s reached after {done} passes")
+
+                state = slave.get_state()
+                slave.do_step(t, t_next - t)
+                n_calls += 1
+                p_new = slave.passes()
+
+                if p_new != passes_seen and command > 0.0:
+                    if p_new != passes_seen + 1:
+                        raise RuntimeError(f"passes jumped from {passes_seen} to {p_new} "
+                                           f"in one step ending at {t_next}")
+                    # The pass ended inside (t, t_next]: roll back and bisect.
+                    n_rollbacks += 1
+                    lo, hi = t, t_next
+                    lo_state = state
+                    state = None
+                    while hi - lo > SWITCH_TOLERANCE:
+                        mid = 0.5 * (lo + hi)
+                        slave.set_state(lo_state)
+                        slave.do_step(lo, mid - lo)
+                        n_calls += 1
+                        if slave.passes() == passes_seen:
+                            # Still before the end: mid is the new lower bound.
+                            slave.free_state(lo_state)
+                            lo_state = slave.get_state()
+                            lo = mid
+                            record(lo)
+                        else:
+                            hi = mid
+                    # Step exactly to hi (pass completed there) and close.
+                    slave.set_state(lo_state)
+                    slave.do_step(lo, hi - lo)
+                    n_calls += 1
+                    slave.free_state(lo_state)
+                    lo_state = None
+                    if slave.passes() != p_new:
+                        raise RuntimeError(f"re-stepping to {hi} did not reproduce the pass end")
+                    t = hi
+                    command = 0.0
+                    slave.set_command(command)
+                    record(t)
+                    passes_seen = p_new
+                    done += 1
+                    closes.append((t, hi - lo, t_open))
+                    t_reopen_due = t + pause
+                    continue
+
+                slave.free_state(state)
+                state = None
+                t = t_next
+                passes_seen = p_new
+                if t_reopen_due is not None and t == t_reopen_due:
+                    if done >= passes:
+                        record(t)
+                        break
+                    command = 1.0
+                    slave.set_command(command)
+                    t_open = t
+                    t_reopen_due = None
+                record(t)
+        finally:
+            if state is not None:
+                slave.free_state(state)
+        slave.stop()
+    finally:
+        if own:
+            slave.close()
+
+    dtype = [(c, np.float64) for c in COLUMNS[:-2]] + [("engaged", np.bool_), ("passes", np.int64)]
+    data = np.array(rows, dtype=dtype)
+    result = ControllerResult(dof=dof, step=step, pause=pause, load_case=load_case,
+                              n_passes=passes, tolerance=tol, x_step=x_step, data=data,
+                              doStep_calls=n_calls, rollbacks=n_rollbacks,
+                              wall_time=_time.perf_counter() - wall0)
+    result.cycles = [_analyse_cycle(data, k + 1, tc, br, to, pause, x_step)
+                     for k, (tc, br, to) in enumerate(closes)]
+    return result
+
+
+def _analyse_cycle(d, k, t_close, bracket, t_open, pause, x_step) -> Cycle:
+    t = d["time"]
+    t_reopen = t_close + pause
+    i_close = int(np.flatnonzero(t == t_close)[-1])
+    i_reopen = int(np.flatnonzero(np.isclose(t, t_reopen, rtol=0, atol=1e-12))[0])
+    closed = slice(i_close, i_reopen + 1)
+    tc, w, x = t[closed], d["omega1"][closed], d["x_conv"][closed]
+    p1, p2 = d["p1"][closed], d["p2"][closed]
+    after_open = np.flatnonzero((t >= t_open) & d["engaged"] & (t <= t_close))
+    t_engage = float(t[after_open[0]]) if len(after_open) else math.nan
+    i_w = int(np.argmin(w))
+    i_p = int(np.argmax(p2))
+    tail = tc >= t_reopen - 0.2 * pause
+    # Negative lobes of omega1 deeper than -1 rad/s: the swing-backs.
+    neg = w < -1.0
+    lobes = int(np.count_nonzero(neg[1:] & ~neg[:-1]) + (1 if neg[0] else 0))
+    return Cycle(
+        index=k, t_open=t_open, t_engage=t_engage, t_close=t_close, bracket=bracket,
+        t_reopen=t_reopen, x_close=float(x[0]), x_rest=float(x[-1]),
+        x_rest_dev=float(np.max(np.abs(x - k * x_step))),
+        omega_swing_min=float(w[i_w]), t_swing_min=float(tc[i_w]),
+        p2_peak=float(p2[i_p]), t_p2_peak=float(tc[i_p]),
+        p1_min_closed=float(p1.min()), p2_min_closed=float(p2.min()),
+        phi_net=float(d["phi1"][closed][-1] - d["phi1"][closed][0]),
+        omega_end=float(w[-1]), creep=float(np.mean(w[tail])), swing_backs=lobes,
+        engaged_while_closed=bool(d["engaged"][closed].any()),
+        passes_changed_while_closed=bool(np.any(d["passes"][closed] != k)),
+    )
+
+
+# --- output -----------------------------------------------------------------
+
+def write_csv(path: Path, data: np.ndarray) -> None:
+    fmts = ["%d" if data.dtype[n].kind in "biu" else "%.17g" for n in data.dtype.names]
+    cols = [data[n].astype(np.int64) if data.dtype[n].kind in "biu" else data[n]
+            for n in data.dtype.names]
+    np.savetxt(path, np.column_stack(cols).astype(object), fmt=fmts, delimiter=",",
+               header=",".join(data.dtype.names), comments="")
+
+
+def plot(path: Path, res: ControllerResult) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = res.data
+    t = d["time"]
+    fig, ax = plt.subplots(4, 1, figsize=(10, 10), sharex=True)
+    ax[0].plot(t, d["x_conv"] * 1e3, color="tab:blue")
+    for k in range(res.n_passes + 1):
+        ax[0].axhline(k * res.x_step * 1e3, color="0.8", lw=0.8, zorder=0)
+    ax[0].set_ylabel("$x_{conv}$ [mm]")
+    ax[1].plot(t, d["omega1"], color="tab:red")
+    ax[1].axhline(0.0, color="0.6", lw=0.8)
+    ax[1].set_ylabel("$\\omega_1$ [rad/s]")
+    ax[2].plot(t, d["p1"] * 1e-6, label="$p_1$ (inlet)")
+    ax[2].plot(t, d["p2"] * 1e-6, label="$p_2$ (outlet)")
+    ax[2].set_ylabel("pressure [MPa]")
+    ax[2].legend(loc="upper right")
+    ax[3].plot(t, d["valve_opening"], label="spool opening $u$", color="tab:green")
+    ax[3].step(t, d["valve_command"], where="post", label="valve_command", color="k", lw=0.8, ls="--")
+    ax[3].set_ylabel("valve [1]")
+    ax[3].set_xlabel("time [s]")
+    ax[3].legend(loc="upper right")
+    for c in res.cycles:
+        for a in ax:
+            a.axvspan(c.t_close, c.t_reopen, color="0.93", zorder=-1)
+    fig.suptitle(f"ShellConveyor, external valve controller: dof {res.dof}, {res.load_case}, "
+                 f"step {res.step:g} s, pause {res.pause:g} s (grey: valve closed)")
+    for a in ax:
+        a.grid(True, lw=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def print_summary(res: ControllerResult, file=None) -> None:
+    file = sys.stdout if file is None else file
+    p = lambda *a: print(*a, file=file)  # noqa: E731
+    p(f"ShellConveyor valve controller: dof {res.dof}, load case {res.load_case}, "
+      f"communication step {res.step:g} s, pause {res.pause:g} s, tolerance {res.tolerance:g}")
+    p(f"x_step = {res.x_step:.9f} m; {res.doStep_calls} doStep calls, "
+      f"{res.rollbacks} rollbacks, {res.wall_time:.2f} s wall")
+    p(f"{'pass':>4} {'opened [s]':>12} {'engaged [s]':>12} {'closed [s]':>14} {'bracket':>9} "
+      f"{'x rest [m]':>12} {'|x-k*xs|max':>11} {'min w1':>8} {'max p2':>8} "
+      f"{'net phi1':>9} {'w1 end':>10} {'creep':>10}")
+    for c in res.cycles:
+        p(f"{c.index:>4} {c.t_open:>12.6f} {c.t_engage:>12.6f} {c.t_close:>14.9f} "
+          f"{c.bracket:>9.2e} {c.x_rest:>12.9f} {c.x_rest_dev:>11.2e} {c.omega_swing_min:>8.3f} "
+          f"{c.p2_peak * 1e-6:>8.4f} {c.phi_net:>9.4f} {c.omega_end:>10.3e} {c.creep:>10.3e}")
+    p("  (min w1 [rad/s] = swing-back after closing at t_swing; max p2 [MPa] while closed;")
+    p("   net phi1 [rad] over the pause; w1 end [rad/s] at the end of the pause; creep = mean w1 over")
+    p("   its last 20 %)")
+    for c in res.cycles:
+        p(f"  pass {c.index}: swing-back min at {c.t_swing_min:.4f} s, p2 peak at {c.t_p2_peak:.4f} s, "
+          f"{c.swing_backs} swing-back lobe(s), min p1/p2 while closed "
+          f"{c.p1_min_closed * 1e-6:.4f}/{c.p2_min_closed * 1e-6:.4f} MPa, "
+          f"engaged while closed: {c.engaged_while_closed}")
+    p(f"switching (close) times [s]: " + ", ".join(f"{t:.9f}" for t in res.switch_times))
+    p(f"reopen times [s]:            " + ", ".join(f"{t:.9f}" for t in res.reopen_times))
+    p(f"final displacement: {res.final_x:.9f} m = {res.final_x / res.x_step:.9f} x_step "
+      f"(expected {res.n_passes} x_step = {res.n_passes * res.x_step:.9f} m)")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--fmu", default=str(DEFAULT_FMU), help="FMU file (default dist/ShellConveyor.fmu)")
+    ap.add_argument("--dof", type=int, choices=(1, 2), default=1, help="model variant (default 1)")
+    ap.add_argument("--step", type=float, default=1e-3, help="communication step [s] (default 1e-3)")
+    ap.add_argument("--passes", type=int, default=3, help="number of passes (default 3)")
+    ap.add_argument("--pause", type=float, default=2.0, help="loading pause, valve closed [s] (default 2)")
+    ap.add_argument("--load-case", default="empty_clean", choices=cc.CASE_NAMES,
+                    help="load case of MODEL.md §5 (default empty_clean)")
+    ap.add_argument("--tolerance", type=float, default=None,
+                    help="FMU tolerance for setupExperiment (default: the FMU's DefaultExperiment)")
+    ap.add_argument("--out", default=str(REPO_ROOT / "out"), help="output directory (default out/)")
+    args = ap.parse_args(argv)
+
+    res = run(args.fmu, dof=args.dof, step=args.step, passes=args.passes, pause=args.pause,
+              load_case=args.load_case, tolerance=args.tolerance)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = out / f"valve_controller_dof{args.dof}_{args.load_case}"
+    write_csv(stem.with_suffix(".csv"), res.data)
+    plot(stem.with_suffix(".png"), res)
+    print_summary(res)
+    print(f"wrote {stem.with_suffix('.csv')} and {stem.with_suffix('.png')}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,316 @@
+"""The load cases as SSP 1.0 parameter sets and the SSP archive (scripts/make_ssp.py).
+
+The .ssv files under scripts/ssp/ are checked against the FMU they
+parametrise (names, units, values), the archive is built into a temporary
+directory and its SSDs are checked with xml.etree and read with fmpy's SSP
+reader; finally a load case picked by name from the archive is simulated.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import simulate_fmu
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO_ROOT / "scripts"))
+
+import conveyor_cases as cc  # noqa: E402
+import make_ssp  # noqa: E402
+
+SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+NS = {"ssd": SSD_NS, "ssc": SSC_NS, "ssv": SSV_NS}
+
+SSV_DIR = REPO_ROOT / "scripts" / "ssp"
+CASES = ("empty_clean", "empty_dirty", "full_clean", "full_dirty")
+# MODEL.md §5: F_f = f*F_N of each case [N]
+FRICTION = {"empty_clean": 100.0, "empty_dirty": 1063.0, "full_clean": 400.0, "full_dirty": 4250.0}
+FMU_IN_SSP = "resources/ShellConveyor.fmu"
+
+
+def ns_of(tag: str) -> str:
+    return tag[1:].split("}")[0] if tag.startswith("{") else ""
+
+
+# --- the FMU's model description --------------------------------------------------
+
+@pytest.fixture(scope="module")
+def fmu_md(fmu_path):
+    with zipfile.ZipFile(fmu_path) as z:
+        root = ET.fromstring(z.read("modelDescription.xml"))
+    variables = {}
+    for sv in root.iter("ScalarVariable"):
+        typ = next(iter(sv))
+        variables[sv.get("name")] = {
+            "causality": sv.get("causality", "local"),
+            "variability": sv.get("variability", "continuous"),
+            "initial": sv.get("initial"),
+            "type": typ.tag,
+            "unit": typ.get("unit"),
+            "start": typ.get("start"),
+        }
+    units = {}
+    for u in root.iterfind("UnitDefinitions/Unit"):
+        bu = u.find("BaseUnit")
+        units[u.get("name")] = {k: int(v) for k, v in (bu.attrib.items() if bu is not None else [])}
+    return {"variables": variables, "units": units}
+
+
+def base_units(unit_el) -> dict:
+    bu = unit_el.find("ssc:BaseUnit", NS)
+    assert bu is not None, f"unit {unit_el.get('name')} has no ssc:BaseUnit"
+    return {k: int(v) for k, v in bu.attrib.items() if int(v) != 0}
+
+
+def clean(exps: dict) -> dict:
+    return {k: v for k, v in exps.items() if v != 0}
+
+
+def parse_ssv(root) -> dict:
+    """name -> (value, unit) of a parsed ssv:ParameterSet."""
+    out = {}
+    for p in root.iterfind("ssv:Parameters/ssv:Parameter", NS):
+        reals = p.findall("ssv:Real", NS)
+        assert len(reals) == 1 and len(list(p)) == 1, f"{p.get('name')}: expected one ssv:Real"
+        out[p.get("name")] = (float(reals[0].get("value")), reals[0].get("unit"))
+    return out
+
+
+# --- the .ssv sources ---------------------------------------------------------------
+
+@pytest.mark.parametrize("case", CASES)
+def test_ssv_file(case, fmu_md):
+    path = SSV_DIR / f"{case}.ssv"
+    root = ET.parse(path).getroot()
+    assert root.tag == f"{{{SSV_NS}}}ParameterSet"
+    assert root.get("version") == "1.0"
+    assert root.get("name") == case
+    for el in root.iter():
+        assert ns_of(el.tag) in (SSV_NS, SSC_NS), f"{el.tag} is not in an SSP 1.0 namespace"
+
+    params = parse_ssv(root)
+    assert set(params) == {"m_conveyor", "F_N", "f"}
+    ssv_units = {u.get("name"): u for u in root.iterfind("ssv:Units/ssc:Unit", NS)}
+    variables, units = fmu_md["variables"], fmu_md["units"]
+    for name, (value, unit) in params.items():
+        assert name in variables, f"{name} is not a variable of the FMU"
+        v = variables[name]
+        assert v["causality"] == "parameter" and v["type"] == "Real", (name, v)
+        assert v["variability"] in ("fixed", "tunable") and v["initial"] in (None, "exact", "approx")
+        assert math.isfinite(value), (name, value)
+        assert unit is not None and unit in units, f"{name}: unit {unit!r} not in the FMU's UnitDefinitions"
+        assert unit == v["unit"], f"{name}: unit {unit!r}, the FMU declares {v['unit']!r}"
+        # the .ssv defines the unit it uses, with the FMU's base units
+        assert unit in ssv_units, f"{name}: unit {unit!r} not defined in the .ssv's Units"
+        assert base_units(ssv_units[unit]) == clean(units[unit])
+    assert params["m_conveyor"][0] > 0 and params["F_N"][0] > 0 and params["f"][0] > 0
+
+    # The values of MODEL.md §5 (the table conveyor_cases.py holds as well).
+    for name, value in cc.LOAD_CASES[case].items():
+        assert params[name][0] == value, (name, params[name][0], value)
+    assert params["f"][0] * params["F_N"][0] == pytest.approx(FRICTION[case], rel=1e-13)
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_ssv_validates_against_ssp_schema(case):
+    """fmpy ships the SSP 1.0 schemas; read_ssv validates with them."""
+    from fmpy.ssp.ssd import read_ssv
+    ps = read_ssv(str(SSV_DIR / f"{case}.ssv"), validate=True)
+    assert ps.name == case
+    assert {p.name: float(p.value) for p in ps.parameters} == cc.LOAD_CASES[case]
+
+
+def test_full_case_has_four_times_the_empty_mass():
+    m = {c: parse_ssv(ET.parse(SSV_DIR / f"{c}.ssv").getroot())["m_conveyor"][0] for c in CASES}
+    assert m["full_clean"] == m["full_dirty"] == 4 * m["empty_clean"] == 4 * m["empty_dirty"]
+
+
+# --- the archive -----------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def ssp(tmp_path_factory, fmu_path):
+    out = tmp_path_factory.mktemp("ssp") / "ShellConveyor.ssp"
+    assert make_ssp.main(["--fmu", str(fmu_path), "--ssv-dir", str(SSV_DIR), "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def root_ssds(ssp):
+    """file name -> parsed root element, for every .ssd at the archive's root."""
+    with zipfile.ZipFile(ssp) as z:
+        return {n: ET.fromstring(z.read(n)) for n in z.namelist() if "/" not in n and n.endswith(".ssd")}
+
+
+def test_archive_layout(ssp, fmu_path):
+    with zipfile.ZipFile(ssp) as z:
+        names = set(z.namelist())
+        assert z.testzip() is None
+        assert "SystemStructure.ssd" in names
+        assert FMU_IN_SSP in names
+        assert z.read(FMU_IN_SSP) == Path(fmu_path).read_bytes()
+        for case in CASES:
+            assert z.read(f"resources/{case}.ssv") == (SSV_DIR / f"{case}.ssv").read_bytes()
+    # nothing outside the root .ssd files and resources/
+    for n in names:
+        assert n.startswith("resources/") or ("/" not in n and n.endswith(".ssd")), n
+
+
+def test_ssd_files(ssp, root_ssds, fmu_md):
+    variables, fmu_units = fmu_md["variables"], fmu_md["units"]
+    with zipfile.ZipFile(ssp) as z:
+        members = set(z.namelist())
+        ssv_names = {f"resources/{c}.ssv": ET.fromstring(z.read(f"resources/{c}.ssv")).get("name")
+                     for c in CASES}
+    names, sources = [], []
+    for fname, root in root_ssds.items():
+        assert root.tag == f"{{{SSD_NS}}}SystemStructureDescription", fname
+        assert root.get("version") == "1.0"
+        for el in root.iter():
+            assert ns_of(el.tag) in (SSD_NS, SSC_NS), f"{fname}: {el.tag} not in an SSP 1.0 namespace"
+        names.append(root.get("name"))
+        ssd_units = {u.get("name"): base_units(u) for u in root.iterfind("ssd:Units/ssc:Unit", NS)}
+
+        system = root.find("ssd:System", NS)
+        assert system is not None
+        comps = system.findall("ssd:Elements/ssd:Component", NS)
+        assert len(comps) == 1
+        comp = comps[0]
+        assert comp.get("source") == FMU_IN_SSP and FMU_IN_SSP in members
+        assert comp.get("type", "application/x-fmu-sharedlibrary") == "application/x-fmu-sharedlibrary"
+        assert comp.get("implementation") in (None, "any", "CoSimulation")
+
+        kinds = {"input": "input", "output": "output", "parameter": "parameter",
+                 "calculatedParameter": "calculatedParameter"}
+        for c in comp.iterfind("ssd:Connectors/ssd:Connector", NS):
+            name = c.get("name")
+            assert name in variables, f"{fname}: connector {name} is not an FMU variable"
+            v = variables[name]
+            assert c.get("kind") == kinds[v["causality"]], (name, c.get("kind"), v["causality"])
+            typ = list(c)
+            assert len(typ) == 1 and typ[0].tag == f"{{{SSC_NS}}}{v['type']}", (name, typ)
+            unit = typ[0].get("unit")
+            if unit is not None:
+                assert unit == v["unit"], (name, unit, v["unit"])
+                assert unit in fmu_units and unit in ssd_units, (name, unit)
+                assert ssd_units[unit] == clean(fmu_units[unit])
+
+        # the system input feeds the FMU's valve_command
+        sys_in = [c.get("name") for c in system.iterfind("ssd:Connectors/ssd:Connector", NS)
+                  if c.get("kind") == "input"]
+        assert sys_in == ["valve_command"]
+        conns = [(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
+                 for c in system.iterfind("ssd:Connections/ssd:Connection", NS)]
+        assert conns == [(None, "valve_command", comp.get("name"), "valve_command")]
+
+        bindings = comp.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS)
+        assert len(bindings) == 1, f"{fname}: one binding per variant (SSP applies all bindings)"
+        b = bindings[0]
+        assert b.get("type", "application/x-ssp-parameter-set") == "application/x-ssp-parameter-set"
+        assert b.get("sourceBase", "SSD") == "SSD"
+        src = b.get("source")
+        assert src in members, f"{fname}: binding source {src} missing"
+        assert ssv_names[src] == root.get("name"), f"{fname}: named {root.get('name')} but binds {src}"
+        sources.append(src)
+    # one variant per load case, names unique, SystemStructure.ssd the default
+    assert sorted(names) == sorted(CASES) and len(set(names)) == len(names)
+    assert root_ssds["SystemStructure.ssd"].get("name") == "empty_clean"
+    assert sorted(sources) == sorted(f"resources/{c}.ssv" for c in CASES)
+
+
+def test_fmpy_reads_the_ssp(ssp):
+    """fmpy 0.3.32: read_ssd opens SystemStructure.ssd (schema-validated) and its bindings.
+
+    read_ssd has no notion of variants (it always opens SystemStructure.ssd),
+    so the other root SSDs are read with fmpy's own building blocks
+    (validate_tree + handle_system) on the variant's XML.
+    """
+    from lxml import etree
+    from fmpy.ssp.ssd import Component, handle_system, ns, read_ssd, validate_tree
+
+    ssd = read_ssd(str(ssp), validate=True)
+    assert ssd.name == "empty_clean" and ssd.version == "1.0"
+    (comp,) = [e for e in ssd.system.elements if isinstance(e, Component)]
+    assert comp.source == FMU_IN_SSP
+    (binding,) = comp.parameterBindings
+    (pset,) = binding.parameterValues
+    assert {p.name: float(p.value) for p in pset.parameters} == cc.LOAD_CASES["empty_clean"]
+
+    with zipfile.ZipFile(ssp) as z:
+        variants = [n for n in z.namelist() if "/" not in n and n.endswith(".ssd")]
+        for n in variants:
+            root = etree.fromstring(z.read(n))
+            validate_tree(root, "SystemStructureDescription.xsd")
+            system = handle_system(root.find("ssd:System", namespaces=ns), filename=str(ssp))
+            (c,) = system.elements
+            (b,) = c.parameterBindings
+            (ps,) = b.parameterValues
+            assert {p.name: float(p.value) for p in ps.parameters} == cc.LOAD_CASES[root.get("name")]
+
+
+# --- a load case picked by name from the archive -------------------------------------
+
+def case_values_from_ssp(ssp: Path, case: str) -> dict:
+    """Parameter values of the variant named `case`: its SSD, its binding, its .ssv."""
+    with zipfile.ZipFile(ssp) as z:
+        for n in z.namelist():
+            if "/" in n or not n.endswith(".ssd"):
+                continue
+            root = ET.fromstring(z.read(n))
+            if root.get("name") != case:
+                continue
+            b = root.find("ssd:System/ssd:Elements/ssd:Component/ssd:ParameterBindings/ssd:ParameterBinding", NS)
+            ssv = ET.fromstring(z.read(b.get("source")))
+            return {name: value for name, (value, _unit) in parse_ssv(ssv).items()}
+    raise KeyError(case)
+
+
+@pytest.fixture(scope="module")
+def fmu_from_ssp(ssp, tmp_path_factory):
+    d = tmp_path_factory.mktemp("ssp_fmu")
+    with zipfile.ZipFile(ssp) as z:
+        z.extract(FMU_IN_SSP, d)
+    return d / FMU_IN_SSP
+
+
+def run_case(fmu: Path, values: dict, dof: int):
+    return simulate_fmu(str(fmu), start_time=0.0, stop_time=4.0, step_size=1e-3, output_interval=1e-3,
+                        start_values={**values, "dof": dof, "valve_command": 1.0},
+                        output=["x_conv", "p1", "F_f", "x_step", "passes"])
+
+
+@pytest.mark.parametrize("dof", (1, 2))
+def test_full_dirty_from_ssp(ssp, fmu_from_ssp, dof):
+    full = case_values_from_ssp(ssp, "full_dirty")
+    empty = case_values_from_ssp(ssp, "empty_clean")
+    assert full == cc.LOAD_CASES["full_dirty"]
+    rf = run_case(fmu_from_ssp, full, dof)
+    re_ = run_case(fmu_from_ssp, empty, dof)
+    assert rf["time"][-1] == pytest.approx(4.0)
+    assert rf["F_f"][-1] == pytest.approx(4250.0, rel=1e-12)   # the values did reach the FMU
+    assert re_["F_f"][-1] == pytest.approx(100.0, rel=1e-12)
+    x_step = rf["x_step"][-1]
+    assert abs(rf["x_conv"][-1] - x_step) < 1e-6, rf["x_conv"][-1]
+    assert rf["passes"][-1] == 1
+    assert np.max(rf["p1"]) > np.max(re_["p1"]), (np.max(rf["p1"]), np.max(re_["p1"]))
+
+
+def test_fmpy_simulate_ssp_default_variant(ssp):
+    """fmpy's SSP master runs the default variant through the system input.
+
+    It neither applies the SSD's parameter bindings nor gives unconnected
+    inputs their start values (connectors start at 0.0), so valve_command
+    must be fed as an input; the default variant (empty_clean) equals the
+    FMU's defaults, so the result is the paper's first pass.
+    """
+    from fmpy.ssp.simulation import simulate_ssp
+    r = simulate_ssp(str(ssp), stop_time=4.0, step_size=1e-3, input={"valve_command": lambda t: 1.0})
+    assert abs(r["ShellConveyor.x_conv"][-1] - 0.18849555921538755) < 1e-6
+    assert r["ShellConveyor.passes"][-1] == 1
