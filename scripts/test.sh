@@ -10,6 +10,8 @@ cargo fmt --all --check
 cargo clippy --all-targets --locked -q -- -D warnings
 
 echo "== Rust tests (model, solver, C API)"
+# The C-API tests load the cdylib, which cargo test does not rebuild.
+cargo build --release --locked -p shell_conveyor
 cargo test --release --locked
 
 echo "== C API under valgrind (one lifecycle per model, saved states, leaks)"

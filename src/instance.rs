@@ -237,7 +237,10 @@ impl Instance {
     /// and warnings are always logged: an importer must learn why a call
     /// failed.
     pub fn log(&self, status: Status, category: Category, message: &str) {
-        let always = matches!(status, Status::Error | Status::Fatal | Status::Warning);
+        let always = matches!(
+            status,
+            Status::Warning | Status::Discard | Status::Error | Status::Fatal
+        );
         if always || (self.logging_on && self.categories[category as usize]) {
             self.log.log(status, LOG_CATEGORIES[category as usize], message);
         }
@@ -288,7 +291,7 @@ impl Instance {
 
     pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> CallResult<()> {
         self.check(Call::SetDebugLogging)?;
-        let mut chosen = [categories.is_empty(); LOG_CATEGORIES.len()];
+        let mut chosen = [false; LOG_CATEGORIES.len()];
         for name in categories {
             match LOG_CATEGORIES.iter().position(|c| c == name) {
                 Some(i) => chosen[i] = true,
@@ -300,15 +303,21 @@ impl Instance {
                 }
             }
         }
-        self.logging_on = on;
-        for (flag, chosen) in self.categories.iter_mut().zip(chosen) {
-            if chosen {
-                *flag = on;
+        // FMI 2.0 §2.1.5: on with no categories is everything; on with
+        // categories is exactly those; off with categories turns those off.
+        match (on, categories.is_empty()) {
+            (true, true) => self.categories = [true; LOG_CATEGORIES.len()],
+            (true, false) => self.categories = chosen,
+            (false, true) => {}
+            (false, false) => {
+                for (flag, chosen) in self.categories.iter_mut().zip(chosen) {
+                    if chosen {
+                        *flag = false;
+                    }
+                }
             }
         }
-        if on && categories.is_empty() {
-            self.categories = [true; LOG_CATEGORIES.len()];
-        }
+        self.logging_on = on || (!categories.is_empty() && self.logging_on);
         Ok(())
     }
 
