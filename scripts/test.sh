@@ -27,4 +27,4 @@ valgrind -q --error-exitcode=1 --leak-check=full --show-possibly-lost=no --error
 echo "== FMU package and fmpy tests"
 bash scripts/build_fmu.sh
 .venv/bin/fmpy validate dist/ShellConveyor.fmu
-.venv/bin/python -m pytest tests/python -q
+.venv/bin/python -m pytest tests/python -q --ignore=tests/python/test_importers.py

@@ -178,10 +178,7 @@ unsafe fn snapshot<'a>(state: fmi2FMUstate) -> Option<&'a mut StateBox> {
 }
 
 fn null_argument(instance: &mut Instance, call: Call, argument: &str, n: usize) -> fmi2Status {
-    to_fmi(instance.fail(
-        call,
-        &format!("{argument} is NULL (or misaligned) while its length is {n}"),
-    ))
+    to_fmi(instance.fail(call, &format!("{argument} is NULL (or misaligned) while its length is {n}")))
 }
 
 /// Stores a snapshot in the importer's FMU state slot, reusing the box that
@@ -194,11 +191,7 @@ unsafe fn store_snapshot(slot: *mut fmi2FMUstate, value: Snapshot) {
         if let Some(existing) = snapshot(*slot) {
             existing.snapshot = value;
         } else {
-            *slot = Box::into_raw(Box::new(StateBox {
-                tag: STATE_TAG,
-                snapshot: value,
-            }))
-            .cast();
+            *slot = Box::into_raw(Box::new(StateBox { tag: STATE_TAG, snapshot: value })).cast();
         }
     }
 }
@@ -259,11 +252,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
             guid => return refuse(format!("fmuGUID = {guid:?} does not match {GUID}")),
         }
         let instance = Instance::new(name, Box::new(log), logging_on != 0);
-        Box::into_raw(Box::new(Component {
-            tag: INSTANCE_TAG,
-            instance,
-        }))
-        .cast()
+        Box::into_raw(Box::new(Component { tag: INSTANCE_TAG, instance })).cast()
     });
     result.unwrap_or(std::ptr::null_mut())
 }
@@ -332,21 +321,13 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
 #[no_mangle]
 pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
     // SAFETY: see the module's safety contract.
-    unsafe {
-        with_instance(c, "fmi2EnterInitializationMode", |i| {
-            status_of(i.enter_initialization_mode())
-        })
-    }
+    unsafe { with_instance(c, "fmi2EnterInitializationMode", |i| status_of(i.enter_initialization_mode())) }
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
     // SAFETY: see the module's safety contract.
-    unsafe {
-        with_instance(c, "fmi2ExitInitializationMode", |i| {
-            status_of(i.exit_initialization_mode())
-        })
-    }
+    unsafe { with_instance(c, "fmi2ExitInitializationMode", |i| status_of(i.exit_initialization_mode())) }
 }
 
 #[no_mangle]
@@ -599,10 +580,9 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
                 return null_argument(instance, Call::SerializedFmuStateSize, "size", 1);
             }
             let Some(saved) = snapshot(state) else {
-                return to_fmi(instance.fail(
-                    Call::SerializedFmuStateSize,
-                    "FMUstate is NULL or not a state of this FMU",
-                ));
+                return to_fmi(
+                    instance.fail(Call::SerializedFmuStateSize, "FMUstate is NULL or not a state of this FMU"),
+                );
             };
             match instance.serialize(&saved.snapshot) {
                 Ok(bytes) => {
@@ -695,9 +675,7 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
 ) -> fmi2Status {
     // SAFETY: see the module's safety contract; no array is touched.
     unsafe {
-        with_instance(c, "fmi2GetDirectionalDerivative", |i| {
-            to_fmi(i.unsupported(Call::GetDirectionalDerivative))
-        })
+        with_instance(c, "fmi2GetDirectionalDerivative", |i| to_fmi(i.unsupported(Call::GetDirectionalDerivative)))
     }
 }
 
@@ -710,11 +688,7 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     _value: *const fmi2Real,
 ) -> fmi2Status {
     // SAFETY: see the module's safety contract; no array is touched.
-    unsafe {
-        with_instance(c, "fmi2SetRealInputDerivatives", |i| {
-            to_fmi(i.unsupported(Call::SetRealInputDerivatives))
-        })
-    }
+    unsafe { with_instance(c, "fmi2SetRealInputDerivatives", |i| to_fmi(i.unsupported(Call::SetRealInputDerivatives))) }
 }
 
 #[no_mangle]
@@ -727,9 +701,7 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
 ) -> fmi2Status {
     // SAFETY: see the module's safety contract; no array is touched.
     unsafe {
-        with_instance(c, "fmi2GetRealOutputDerivatives", |i| {
-            to_fmi(i.unsupported(Call::GetRealOutputDerivatives))
-        })
+        with_instance(c, "fmi2GetRealOutputDerivatives", |i| to_fmi(i.unsupported(Call::GetRealOutputDerivatives)))
     }
 }
 
@@ -793,11 +765,7 @@ fn kind_name(kind: fmi2StatusKind) -> String {
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Status) -> fmi2Status {
     // SAFETY: see the module's safety contract.
-    unsafe {
-        status_query(c, "fmi2GetStatus", value, |i| {
-            Err(i.status_not_available(&kind_name(kind)))
-        })
-    }
+    unsafe { status_query(c, "fmi2GetStatus", value, |i| Err(i.status_not_available(&kind_name(kind)))) }
 }
 
 #[no_mangle]
@@ -821,11 +789,7 @@ pub unsafe extern "C" fn fmi2GetIntegerStatus(
     value: *mut fmi2Integer,
 ) -> fmi2Status {
     // SAFETY: see the module's safety contract.
-    unsafe {
-        status_query(c, "fmi2GetIntegerStatus", value, |i| {
-            Err(i.status_not_available(&kind_name(kind)))
-        })
-    }
+    unsafe { status_query(c, "fmi2GetIntegerStatus", value, |i| Err(i.status_not_available(&kind_name(kind)))) }
 }
 
 #[no_mangle]
@@ -853,11 +817,7 @@ pub unsafe extern "C" fn fmi2GetStringStatus(
     value: *mut fmi2String,
 ) -> fmi2Status {
     // SAFETY: see the module's safety contract.
-    unsafe {
-        status_query(c, "fmi2GetStringStatus", value, |i| {
-            Err(i.status_not_available(&kind_name(kind)))
-        })
-    }
+    unsafe { status_query(c, "fmi2GetStringStatus", value, |i| Err(i.status_not_available(&kind_name(kind)))) }
 }
 
 // The exports have exactly the signatures of the FMI headers' typedefs.
@@ -898,3 +858,45 @@ const _: [(); 0] = {
     let _: fmi2GetStringStatusTYPE = Some(fmi2GetStringStatus);
     []
 };
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn instance() -> fmi2Component {
+        let callbacks = fmi2CallbackFunctions {
+            logger: Some(fmi_sys::fmi2::logger::callback_logger_handler),
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: std::ptr::null_mut(),
+        };
+        let guid = CString::new(GUID).unwrap();
+        // SAFETY: valid strings and callbacks for the call.
+        unsafe {
+            fmi2Instantiate(
+                c"panics".as_ptr(),
+                fmi2Type_fmi2CoSimulation,
+                guid.as_ptr(),
+                std::ptr::null(),
+                &callbacks,
+                0,
+                0,
+            )
+        }
+    }
+
+    #[test]
+    fn a_panic_inside_a_call_answers_fatal_and_the_instance_stays_fatal() {
+        let c = instance();
+        assert!(!c.is_null());
+        // SAFETY: a live instance from fmi2Instantiate, freed at the end.
+        unsafe {
+            let status = with_instance(c, "fmi2Test", |_| panic!("deliberate"));
+            assert_eq!(status, fmi2Status_fmi2Fatal);
+            assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), fmi2Status_fmi2Error);
+            assert_eq!(fmi2Reset(c), fmi2Status_fmi2Error);
+            fmi2FreeInstance(c);
+        }
+    }
+}

@@ -191,10 +191,7 @@ pub struct Instance {
 
 impl std::fmt::Debug for Instance {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Instance")
-            .field("name", &self.name)
-            .field("state", &self.state)
-            .finish()
+        f.debug_struct("Instance").field("name", &self.name).field("state", &self.state).finish()
     }
 }
 
@@ -237,10 +234,7 @@ impl Instance {
     /// and warnings are always logged: an importer must learn why a call
     /// failed.
     pub fn log(&self, status: Status, category: Category, message: &str) {
-        let always = matches!(
-            status,
-            Status::Warning | Status::Discard | Status::Error | Status::Fatal
-        );
+        let always = matches!(status, Status::Warning | Status::Discard | Status::Error | Status::Fatal);
         if always || (self.logging_on && self.categories[category as usize]) {
             self.log.log(status, LOG_CATEGORIES[category as usize], message);
         }
@@ -262,11 +256,7 @@ impl Instance {
     /// A panic was caught: nothing about this instance can be trusted.
     pub fn fatal(&mut self, call: &str, message: &str) {
         self.state.phase = Phase::Fatal;
-        self.log(
-            Status::Fatal,
-            Category::Error,
-            &format!("{call}: internal error: {message}"),
-        );
+        self.log(Status::Fatal, Category::Error, &format!("{call}: internal error: {message}"));
     }
 
     /// Checks the call against the phase table.
@@ -276,17 +266,10 @@ impl Instance {
         }
         let phase = self.state.phase;
         if phase == Phase::Fatal {
-            self.log(
-                Status::Error,
-                Category::Error,
-                &format!("{}: the instance is in the Fatal state", call.name()),
-            );
+            self.log(Status::Error, Category::Error, &format!("{}: the instance is in the Fatal state", call.name()));
             return Err(Status::Error);
         }
-        Err(self.fail(
-            call,
-            &format!("illegal call sequence: not allowed in the {phase:?} state"),
-        ))
+        Err(self.fail(call, &format!("illegal call sequence: not allowed in the {phase:?} state")))
     }
 
     pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> CallResult<()> {
@@ -334,10 +317,7 @@ impl Instance {
         }
         if let Some(stop) = stop {
             if !(stop.is_finite() && stop >= start) {
-                return Err(self.fail(
-                    call,
-                    &format!("stopTime = {stop} must be finite and >= startTime = {start}"),
-                ));
+                return Err(self.fail(call, &format!("stopTime = {stop} must be finite and >= startTime = {start}")));
             }
         }
         self.state.tolerance = tolerance.unwrap_or(DEFAULT_TOLERANCE);
@@ -402,10 +382,7 @@ impl Instance {
         };
         let info = var.info();
         if info.kind != kind {
-            return Err(self.fail(
-                call,
-                &format!("{} is {:?}, not {kind:?}", Self::describe(var), info.kind),
-            ));
+            return Err(self.fail(call, &format!("{} is {:?}, not {kind:?}", Self::describe(var), info.kind)));
         }
         Ok(var)
     }
@@ -416,13 +393,8 @@ impl Instance {
             Some(simulation) => Ok(simulation.outputs()),
             None => {
                 let plant = self.plant()?;
-                Ok(Simulation::new(
-                    plant,
-                    self.state.start_time,
-                    self.state.tolerance,
-                    self.state.valve_command,
-                )
-                .outputs())
+                Ok(Simulation::new(plant, self.state.start_time, self.state.tolerance, self.state.valve_command)
+                    .outputs())
             }
         }
     }
@@ -455,47 +427,29 @@ impl Instance {
     }
 
     pub fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> CallResult<()> {
-        self.get(
-            Call::GetReal,
-            Kind::Real,
-            vrs,
-            values,
-            |slot, state, outputs| match slot {
-                Slot::RealParameter(field) => *field(&mut state.params.clone()),
-                Slot::Calculated(compute) => compute(&state.params),
-                Slot::ValveCommand => state.valve_command,
-                Slot::RealOutput(read) => read(outputs),
-                _ => unreachable!("kinds are checked by lookup"),
-            },
-        )
+        self.get(Call::GetReal, Kind::Real, vrs, values, |slot, state, outputs| match slot {
+            Slot::RealParameter(field) => *field(&mut state.params.clone()),
+            Slot::Calculated(compute) => compute(&state.params),
+            Slot::ValveCommand => state.valve_command,
+            Slot::RealOutput(read) => read(outputs),
+            _ => unreachable!("kinds are checked by lookup"),
+        })
     }
 
     pub fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> CallResult<()> {
-        self.get(
-            Call::GetInteger,
-            Kind::Integer,
-            vrs,
-            values,
-            |slot, state, outputs| match slot {
-                Slot::Dof => state.dof,
-                Slot::IntegerParameter(field) => *field(&mut state.params.clone()),
-                Slot::Passes => outputs.passes.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32,
-                _ => unreachable!("kinds are checked by lookup"),
-            },
-        )
+        self.get(Call::GetInteger, Kind::Integer, vrs, values, |slot, state, outputs| match slot {
+            Slot::Dof => state.dof,
+            Slot::IntegerParameter(field) => *field(&mut state.params.clone()),
+            Slot::Passes => outputs.passes.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32,
+            _ => unreachable!("kinds are checked by lookup"),
+        })
     }
 
     pub fn get_boolean(&mut self, vrs: &[u32], values: &mut [bool]) -> CallResult<()> {
-        self.get(
-            Call::GetBoolean,
-            Kind::Boolean,
-            vrs,
-            values,
-            |slot, _, outputs| match slot {
-                Slot::Engaged => outputs.engaged,
-                _ => unreachable!("kinds are checked by lookup"),
-            },
-        )
+        self.get(Call::GetBoolean, Kind::Boolean, vrs, values, |slot, _, outputs| match slot {
+            Slot::Engaged => outputs.engaged,
+            _ => unreachable!("kinds are checked by lookup"),
+        })
     }
 
     /// Checks that a variable may be set now.
@@ -504,16 +458,12 @@ impl Instance {
         match info.causality {
             Causality::Parameter if self.state.phase == Phase::StepComplete => Err(self.fail(
                 call,
-                &format!(
-                    "{} is a fixed parameter and cannot be set after initialization",
-                    Self::describe(var)
-                ),
+                &format!("{} is a fixed parameter and cannot be set after initialization", Self::describe(var)),
             )),
             Causality::Parameter | Causality::Input => Ok(()),
-            Causality::CalculatedParameter | Causality::Output => Err(self.fail(
-                call,
-                &format!("{} is {:?} and cannot be set", Self::describe(var), info.causality),
-            )),
+            Causality::CalculatedParameter | Causality::Output => {
+                Err(self.fail(call, &format!("{} is {:?} and cannot be set", Self::describe(var), info.causality)))
+            }
         }
     }
 
@@ -607,10 +557,9 @@ impl Instance {
         }
         // Masters accumulate t += h in floating point; accept their rounding.
         if !current.is_finite() || (current - now).abs() > 1e-9 * now.abs().max(1.0) {
-            return Err(self.fail(
-                call,
-                &format!("currentCommunicationPoint = {current} is not the instance's time {now}"),
-            ));
+            return Err(
+                self.fail(call, &format!("currentCommunicationPoint = {current} is not the instance's time {now}"))
+            );
         }
         let target = current + step;
         let log_events = self.category_on(Category::Events);
@@ -680,10 +629,7 @@ impl Instance {
         if let Err(status) = self.check(Call::GetStatus) {
             return status;
         }
-        self.fail(
-            Call::GetStatus,
-            &format!("status kind {kind} is not provided (doStep never returns fmi2Pending)"),
-        )
+        self.fail(Call::GetStatus, &format!("status kind {kind} is not provided (doStep never returns fmi2Pending)"))
     }
 
     pub fn get_state(&mut self) -> CallResult<Snapshot> {
@@ -718,18 +664,10 @@ impl Instance {
 
 fn describe_event(event: Event) -> String {
     match event {
-        Event::Zone {
-            t,
-            engaged: true,
-            passes,
-        } => {
+        Event::Zone { t, engaged: true, passes } => {
             format!("t = {t:.9} s: a roller enters a slot of the cross ({passes} passes completed)")
         }
-        Event::Zone {
-            t,
-            engaged: false,
-            passes,
-        } => {
+        Event::Zone { t, engaged: false, passes } => {
             format!("t = {t:.9} s: the roller leaves the cross, dwell ({passes} passes completed)")
         }
         Event::ValveAtRest { t, centred: true, .. } => format!("t = {t:.9} s: the spool is centred (supply blocked)"),

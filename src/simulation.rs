@@ -9,7 +9,7 @@ use crate::codec::{DecodeError, Reader, Writer};
 use crate::model::one_dof::OneDof;
 use crate::model::two_dof::TwoDof;
 use crate::model::{hydraulics::Valve, Dof, Mode, Outputs, Plant};
-use crate::solver::{OdeSystem, Rodas4, SolverError, Stats, StepEnd};
+use crate::solver::{Dopri5, Integrator, OdeSystem, Rodas4, SolverError, Stats, StepEnd};
 
 /// Steps one call of [`Simulation::advance_to`] may take before it gives up.
 const MAX_STEPS_PER_ADVANCE: u64 = 2_000_000;
@@ -35,10 +35,7 @@ impl std::fmt::Display for SimulationError {
         match self {
             SimulationError::Solver(e) => e.fmt(f),
             SimulationError::TooManySteps { t } => {
-                write!(
-                    f,
-                    "more than {MAX_STEPS_PER_ADVANCE} integrator steps in one call, stopped at t = {t} s"
-                )
+                write!(f, "more than {MAX_STEPS_PER_ADVANCE} integrator steps in one call, stopped at t = {t} s")
             }
         }
     }
@@ -88,21 +85,17 @@ conveyor_impl!(OneDof, 4);
 conveyor_impl!(TwoDof, 6);
 
 #[derive(Clone, Copy, Debug)]
-struct Run<M, const N: usize> {
+struct Run<M, I, const N: usize> {
     /// The model in the mode at the integrator's time.
     model: M,
-    solver: Rodas4<N>,
+    solver: I,
     /// Mode during the integrator's last step, for interpolation inside it.
     step_mode: Mode,
 }
 
-impl<M: Conveyor<N>, const N: usize> Run<M, N> {
+impl<M: Conveyor<N>, I: Integrator<N>, const N: usize> Run<M, I, N> {
     fn new(model: M, y0: SVector<f64, N>, t0: f64, rtol: f64) -> Self {
-        Run {
-            model,
-            solver: Rodas4::new(t0, y0, rtol),
-            step_mode: model.mode(),
-        }
+        Run { model, solver: I::new(t0, y0, rtol), step_mode: model.mode() }
     }
 
     /// Mode and state at time t, which lies inside the last step.
@@ -123,11 +116,7 @@ impl<M: Conveyor<N>, const N: usize> Run<M, N> {
                 return Err(SimulationError::TooManySteps { t: self.solver.t() });
             }
             let mode = self.model.mode();
-            let t_kink = if mode.valve.is_moving() {
-                mode.valve.kink_time(t_open)
-            } else {
-                f64::INFINITY
-            };
+            let t_kink = if mode.valve.is_moving() { mode.valve.kink_time(t_open) } else { f64::INFINITY };
             self.step_mode = mode;
             let end = self.solver.step(&self.model, t_kink)?;
             let t = self.solver.t();
@@ -135,11 +124,7 @@ impl<M: Conveyor<N>, const N: usize> Run<M, N> {
                 let mut y = *self.solver.y();
                 let phi = M::phi(&y);
                 let upwards = phi - mode.zone_lo > mode.zone_hi - phi;
-                let (zone, edge) = if upwards {
-                    (mode.zone + 1, mode.zone_hi)
-                } else {
-                    (mode.zone - 1, mode.zone_lo)
-                };
+                let (zone, edge) = if upwards { (mode.zone + 1, mode.zone_hi) } else { (mode.zone - 1, mode.zone_lo) };
                 // Start the new zone exactly on its edge.
                 M::set_phi(&mut y, edge);
                 self.solver.jump(y);
@@ -154,11 +139,7 @@ impl<M: Conveyor<N>, const N: usize> Run<M, N> {
                 let valve = mode.valve.at_rest(t_open);
                 self.model.set_mode(Mode { valve, ..mode });
                 self.solver.jump(*self.solver.y());
-                on_event(Event::ValveAtRest {
-                    t,
-                    opening: valve.u0,
-                    centred: valve.is_centred(),
-                });
+                on_event(Event::ValveAtRest { t, opening: valve.u0, centred: valve.is_centred() });
             }
         }
         Ok(())
@@ -189,10 +170,13 @@ impl<M: Conveyor<N>, const N: usize> Run<M, N> {
     }
 }
 
+/// The rigid drive is not stiff: an explicit method does it with fewer
+/// right-hand sides and no Jacobian. The flexible shaft is stiff (pole near
+/// -5e5 1/s): it needs the L-stable Rosenbrock method.
 #[derive(Clone, Copy, Debug)]
 enum Variant {
-    One(Run<OneDof, 4>),
-    Two(Run<TwoDof, 6>),
+    One(Run<OneDof, Dopri5<4>, 4>),
+    Two(Run<TwoDof, Rodas4<6>, 6>),
 }
 
 /// One run of the conveyor: owns the state and steps it to stop times.
@@ -216,11 +200,7 @@ macro_rules! each_variant {
 impl Simulation {
     /// Starts at rest (phi1 = omega1 = p1 = p2 = 0, spool closed) at time t0.
     pub fn new(plant: Plant, t0: f64, rtol: f64, valve_command: f64) -> Self {
-        let valve = Valve {
-            t0,
-            u0: 0.0,
-            command: valve_command,
-        };
+        let valve = Valve { t0, u0: 0.0, command: valve_command };
         let mode = plant.mode_at(0.0, valve);
         let variant = match plant.dof {
             Dof::One => Variant::One(Run::new(OneDof { plant, mode }, OneDof::initial_state(), t0, rtol)),
@@ -260,7 +240,7 @@ impl Simulation {
     }
 
     pub fn stats(&self) -> Stats {
-        each_variant!(&self.variant, run => run.solver.stats)
+        each_variant!(&self.variant, run => run.solver.stats())
     }
 
     /// Time up to which the integrator has run ahead.
@@ -289,7 +269,7 @@ fn decode_mode(r: &mut Reader, plant: &Plant) -> Result<Mode, DecodeError> {
     Ok(plant.mode_in_zone(zone, valve))
 }
 
-impl<M: Conveyor<N>, const N: usize> Run<M, N> {
+impl<M: Conveyor<N>, I: Integrator<N>, const N: usize> Run<M, I, N> {
     fn encode(&self, w: &mut Writer) {
         encode_mode(w, &self.model.mode());
         encode_mode(w, &self.step_mode);
@@ -300,11 +280,7 @@ impl<M: Conveyor<N>, const N: usize> Run<M, N> {
         let plant = *model.plant();
         model.set_mode(decode_mode(r, &plant)?);
         let step_mode = decode_mode(r, &plant)?;
-        Ok(Run {
-            model,
-            step_mode,
-            solver: Rodas4::decode(r)?,
-        })
+        Ok(Run { model, step_mode, solver: I::decode(r)? })
     }
 }
 
@@ -318,14 +294,7 @@ impl Simulation {
     /// Reads a simulation of `plant` written by [`Simulation::encode`].
     pub fn decode(plant: Plant, r: &mut Reader) -> Result<Self, DecodeError> {
         let t = r.finite("communication time")?;
-        let mode = plant.mode_at(
-            0.0,
-            Valve {
-                t0: 0.0,
-                u0: 0.0,
-                command: 0.0,
-            },
-        );
+        let mode = plant.mode_at(0.0, Valve { t0: 0.0, u0: 0.0, command: 0.0 });
         let variant = match plant.dof {
             Dof::One => Variant::One(Run::decode(OneDof { plant, mode }, r)?),
             Dof::Two => Variant::Two(Run::decode(TwoDof { plant, mode }, r)?),

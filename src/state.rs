@@ -155,9 +155,7 @@ pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
     r.raw(MAGIC.len())?;
     let version = r.u64()?;
     if version != FORMAT_VERSION {
-        return Err(format!(
-            "format version {version}, this FMU reads version {FORMAT_VERSION}"
-        ));
+        return Err(format!("format version {version}, this FMU reads version {FORMAT_VERSION}"));
     }
     let guid_len = r.u64()?;
     if guid_len != GUID.len() as u64 || r.raw(GUID.len())? != GUID.as_bytes() {

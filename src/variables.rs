@@ -212,11 +212,8 @@ mod tests {
         for info in VARIABLES.iter() {
             let ok = matches!(
                 (slot(info.var), info.kind, info.causality),
-                (
-                    Slot::Dof | Slot::IntegerParameter(_),
-                    Kind::Integer,
-                    Causality::Parameter
-                ) | (Slot::RealParameter(_), Kind::Real, Causality::Parameter)
+                (Slot::Dof | Slot::IntegerParameter(_), Kind::Integer, Causality::Parameter)
+                    | (Slot::RealParameter(_), Kind::Real, Causality::Parameter)
                     | (Slot::Calculated(_), Kind::Real, Causality::CalculatedParameter)
                     | (Slot::ValveCommand, Kind::Real, Causality::Input)
                     | (Slot::RealOutput(_), Kind::Real, Causality::Output)

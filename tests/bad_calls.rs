@@ -61,10 +61,7 @@ fn instantiate_refuses_bad_arguments_with_null() {
     let name = CString::new("bad-instantiate").unwrap();
     let guid = CString::new(GUID).unwrap();
     let callbacks = callbacks();
-    let no_logger = fmi2CallbackFunctions {
-        logger: None,
-        ..callbacks
-    };
+    let no_logger = fmi2CallbackFunctions { logger: None, ..callbacks };
     let empty = CString::new("").unwrap();
     let wrong_guid = CString::new("{00000000-0000-0000-0000-000000000000}").unwrap();
     // SAFETY: valid or NULL strings and callback structs that outlive the calls.
@@ -82,10 +79,7 @@ fn instantiate_refuses_bad_arguments_with_null() {
         assert!(instantiate(name.as_ptr(), fmi2Type_fmi2ModelExchange, guid.as_ptr(), &callbacks).is_null());
     }
     let lines = log_of("bad-instantiate");
-    assert!(
-        lines.iter().any(|l| l.contains("fmuGUID") && l.contains("00000000")),
-        "{lines:?}"
-    );
+    assert!(lines.iter().any(|l| l.contains("fmuGUID") && l.contains("00000000")), "{lines:?}");
     assert!(lines.iter().any(|l| l.contains("co-simulation only")), "{lines:?}");
     assert!(log_of("ShellConveyor").iter().any(|l| l.contains("instanceName")));
 }
@@ -114,51 +108,34 @@ fn wrong_call_sequences_answer_error_and_name_the_state() {
 
 #[test]
 fn null_arrays_unknown_and_mistyped_value_references() {
-    let cases: [(&str, fn(&Slave) -> fmi2Status, &[&str]); 7] = [
-        // SAFETY (all cases): the library must check the NULL arrays itself.
-        (
-            "null-vr",
-            |s| unsafe { s.lib.fmi2GetReal(s.c, null(), 2, [0.0; 2].as_mut_ptr()) },
-            &["vr", "NULL", "2"],
-        ),
-        (
-            "null-value",
-            |s| unsafe { s.lib.fmi2SetReal(s.c, [2u32].as_ptr(), 1, null()) },
-            &["value", "NULL"],
-        ),
-        (
-            "null-int",
-            |s| unsafe { s.lib.fmi2GetInteger(s.c, [1u32].as_ptr(), 1, null_mut()) },
-            &["value", "NULL"],
-        ),
-        (
-            "unknown-vr",
-            |s| unsafe { s.lib.fmi2GetReal(s.c, [9999u32].as_ptr(), 1, &mut 0.0) },
-            &["unknown", "9999"],
-        ),
-        (
-            "mistyped-real",
-            |s| unsafe { s.lib.fmi2GetReal(s.c, [vr("dof")].as_ptr(), 1, &mut 0.0) },
-            &["dof", "Integer", "not Real"],
-        ),
-        (
-            "mistyped-int",
-            |s| unsafe { s.lib.fmi2GetInteger(s.c, [vr("p1")].as_ptr(), 1, &mut 0) },
-            &["p1", "Real", "not Integer"],
-        ),
-        (
-            "string",
-            |s| unsafe {
-                s.lib
-                    .fmi2GetString(s.c, [vr("p1")].as_ptr(), 1, [null(); 1].as_mut_ptr())
-            },
-            &["no String variables"],
-        ),
+    let cases: [(&str, &[&str]); 7] = [
+        ("null-vr", &["vr", "NULL", "2"]),
+        ("null-value", &["value", "NULL"]),
+        ("null-int", &["value", "NULL"]),
+        ("unknown-vr", &["unknown", "9999"]),
+        ("mistyped-real", &["dof", "Integer", "not Real"]),
+        ("mistyped-int", &["p1", "Real", "not Integer"]),
+        ("string", &["no String variables"]),
     ];
-    for (name, call, words) in cases {
-        let slave = Slave::initialised(name, &[], &[], 1e-6);
-        assert_eq!(call(&slave), ERROR, "{name}");
-        logged(&slave, words);
+    for (name, words) in cases {
+        let s = Slave::initialised(name, &[], &[], 1e-6);
+        let mut reals = [0.0; 2];
+        let mut integer = 0;
+        let mut strings = [null(); 1];
+        // SAFETY: live instance; the NULL arrays are for the library to refuse.
+        let status = unsafe {
+            match name {
+                "null-vr" => s.lib.fmi2GetReal(s.c, null(), 2, reals.as_mut_ptr()),
+                "null-value" => s.lib.fmi2SetReal(s.c, [2u32].as_ptr(), 1, null()),
+                "null-int" => s.lib.fmi2GetInteger(s.c, [1u32].as_ptr(), 1, null_mut()),
+                "unknown-vr" => s.lib.fmi2GetReal(s.c, [9999u32].as_ptr(), 1, reals.as_mut_ptr()),
+                "mistyped-real" => s.lib.fmi2GetReal(s.c, [vr("dof")].as_ptr(), 1, reals.as_mut_ptr()),
+                "mistyped-int" => s.lib.fmi2GetInteger(s.c, [vr("p1")].as_ptr(), 1, &mut integer),
+                _ => s.lib.fmi2GetString(s.c, [vr("p1")].as_ptr(), 1, strings.as_mut_ptr()),
+            }
+        };
+        assert_eq!(status, ERROR, "{name}");
+        logged(&s, words);
     }
 }
 
@@ -176,11 +153,7 @@ fn setting_what_cannot_be_set_is_an_error_naming_the_variable() {
     let mut slave = Slave::new("dof3");
     assert_eq!(slave.set_integer("dof", 3), ERROR);
     logged(&slave, &["dof = 3", "1 or 2"]);
-    for (name, value) in [
-        ("V_G", f64::NAN),
-        ("valve_command", f64::INFINITY),
-        ("k_t", f64::NEG_INFINITY),
-    ] {
+    for (name, value) in [("V_G", f64::NAN), ("valve_command", f64::INFINITY), ("k_t", f64::NEG_INFINITY)] {
         let mut slave = Slave::new(&format!("non-finite-{name}"));
         assert_eq!(slave.set_real(name, value), ERROR);
         logged(&slave, &[name, &value.to_string(), "not finite"]);
@@ -193,12 +166,7 @@ fn bad_steps_and_tolerances() {
         ("h-zero", 0.0, 0.0, &["communicationStepSize = 0"][..]),
         ("h-negative", 0.0, -1e-3, &["communicationStepSize = -0.001"]),
         ("h-nan", 0.0, f64::NAN, &["communicationStepSize = NaN"]),
-        (
-            "wrong-time",
-            0.5,
-            1e-3,
-            &["currentCommunicationPoint = 0.5", "instance's time 0"],
-        ),
+        ("wrong-time", 0.5, 1e-3, &["currentCommunicationPoint = 0.5", "instance's time 0"]),
     ] {
         let slave = Slave::initialised(name, &[], &[], 1e-6);
         // SAFETY: live instance.
@@ -214,18 +182,14 @@ fn bad_steps_and_tolerances() {
 
 #[test]
 fn physically_invalid_parameters_are_rejected_at_exit_initialization() {
-    let cases: [(&str, &[(&str, f64)], &[(&str, i32)], &str); 8] = [
+    type Case<'a> = (&'a str, &'a [(&'a str, f64)], &'a [(&'a str, i32)], &'a str);
+    let cases: [Case; 8] = [
         ("slots", &[], &[("n_slots", 2)], "n_slots = 2 must be >= 3"),
         ("rollers", &[], &[("n_rollers", 3)], "engagements would overlap"),
         ("V_G", &[("V_G", 0.0)], &[], "V_G = 0 must be > 0"),
         ("I_M1", &[("I_M1", -1.0)], &[], "I_M1 = -1 must be > 0"),
         ("C1", &[("C1", 0.0)], &[], "C1 = 0 must be > 0"),
-        (
-            "valve",
-            &[("R1_open", 3e13)],
-            &[],
-            "R1_open = 30000000000000 must not exceed R1_closed",
-        ),
+        ("valve", &[("R1_open", 3e13)], &[], "R1_open = 30000000000000 must not exceed R1_closed"),
         ("stiffness", &[("k_t", 0.0)], &[("dof", 2)], "k_t = 0 must be > 0"),
         ("inertia2", &[("m_conveyor", 0.0)], &[("dof", 2)], "I_M2"),
     ];
@@ -241,11 +205,7 @@ fn physically_invalid_parameters_are_rejected_at_exit_initialization() {
             assert_eq!(slave.set_integer(n, *v), OK);
         }
         // SAFETY: live instance.
-        assert_eq!(
-            unsafe { slave.lib.fmi2ExitInitializationMode(slave.c) },
-            ERROR,
-            "{name}"
-        );
+        assert_eq!(unsafe { slave.lib.fmi2ExitInitializationMode(slave.c) }, ERROR, "{name}");
         logged(&slave, &["fmi2ExitInitializationMode", "invalid parameters", reason]);
     }
 }
@@ -268,24 +228,11 @@ fn a_failed_step_reports_its_time_and_a_saved_state_rescues_the_instance() {
     let (mut time, mut terminated) = (f64::NAN, 0);
     // SAFETY: live instance, valid out pointers.
     unsafe {
-        assert_eq!(
-            broken
-                .lib
-                .fmi2GetRealStatus(broken.c, fmi2StatusKind_fmi2LastSuccessfulTime, &mut time),
-            OK
-        );
-        assert_eq!(
-            broken
-                .lib
-                .fmi2GetBooleanStatus(broken.c, fmi2StatusKind_fmi2Terminated, &mut terminated),
-            OK
-        );
+        assert_eq!(broken.lib.fmi2GetRealStatus(broken.c, fmi2StatusKind_fmi2LastSuccessfulTime, &mut time), OK);
+        assert_eq!(broken.lib.fmi2GetBooleanStatus(broken.c, fmi2StatusKind_fmi2Terminated, &mut terminated), OK);
     }
     assert!((0.0..1.0).contains(&time) && terminated == 1, "{time} {terminated}");
-    assert!(broken
-        .log()
-        .iter()
-        .any(|l| l.contains("failed") && l.contains("last successful time")));
+    assert!(broken.log().iter().any(|l| l.contains("failed") && l.contains("last successful time")));
     assert_eq!(broken.step(1e-3), ERROR, "no step after a failed one");
     let (status, rescue) = broken.deserialize(&bytes);
     assert_eq!(status, OK);
@@ -315,15 +262,11 @@ fn bad_serialized_states_are_refused_and_change_nothing() {
         ("empty", vec![], "wrong magic"),
         ("truncated", good[..good.len() - 9].to_vec(), "checksum"),
         ("corrupted", corrupted, "checksum"),
-        (
-            "foreign",
-            b"this is not a state at all, just some bytes".to_vec(),
-            "wrong magic",
-        ),
+        ("foreign", b"this is not a state at all, just some bytes".to_vec(), "wrong magic"),
         ("version", wrong_version, "format version 99"),
     ];
     for (name, bytes, reason) in cases {
-        let mut probe = Slave::initialised(&format!("bad-bytes-{name}"), &[], &[], 1e-6);
+        let probe = Slave::initialised(&format!("bad-bytes-{name}"), &[], &[], 1e-6);
         let (status, state) = probe.deserialize(&bytes);
         assert_eq!(status, ERROR, "{name}");
         assert!(state.is_null());
@@ -344,28 +287,19 @@ fn logging_uses_a_constant_format_and_categories_switch() {
     let weird = CString::new("%s%n%x").unwrap();
     let pointers = [weird.as_ptr()];
     // SAFETY: live instance, one valid string.
-    assert_eq!(
-        unsafe { slave.lib.fmi2SetDebugLogging(slave.c, 1, 1, pointers.as_ptr()) },
-        ERROR
-    );
+    assert_eq!(unsafe { slave.lib.fmi2SetDebugLogging(slave.c, 1, 1, pointers.as_ptr()) }, ERROR);
     logged(&slave, &["unknown log category \"%s%n%x\""]);
     let mut slave = Slave::initialised("events", &[], &[], 1e-6);
     let events = CString::new("logEvents").unwrap();
     let pointers = [events.as_ptr()];
     // SAFETY: live instance, one valid string.
-    assert_eq!(
-        unsafe { slave.lib.fmi2SetDebugLogging(slave.c, 1, 1, pointers.as_ptr()) },
-        OK
-    );
+    assert_eq!(unsafe { slave.lib.fmi2SetDebugLogging(slave.c, 1, 1, pointers.as_ptr()) }, OK);
     for _ in 0..40 {
         assert_eq!(slave.step(0.1), OK);
     }
     let lines = slave.log();
     assert!(lines.iter().any(|l| l.contains("leaves the cross")), "{lines:?}");
-    assert!(
-        !lines.iter().any(|l| l.contains("steps accepted")),
-        "statistics stay off"
-    );
+    assert!(!lines.iter().any(|l| l.contains("steps accepted")), "statistics stay off");
 }
 
 /// A small deterministic generator, so failures reproduce.
@@ -411,24 +345,9 @@ fn fuzz_deserialization_with_mutated_and_random_bytes() {
 #[test]
 fn fuzz_random_call_sequences_never_crash() {
     let mut random = Random(0x2545_f491_4f6c_dd1d);
-    let vrs: Vec<u32> = shell_conveyor::variables::VARIABLES
-        .iter()
-        .map(|v| v.vr)
-        .chain([0, 77, 4000, u32::MAX])
-        .collect();
-    let values = [
-        0.0,
-        1.0,
-        -1.0,
-        0.5,
-        1e-3,
-        1e300,
-        -1e300,
-        f64::NAN,
-        f64::INFINITY,
-        6.0,
-        2.0,
-    ];
+    let vrs: Vec<u32> =
+        shell_conveyor::variables::VARIABLES.iter().map(|v| v.vr).chain([0, 77, 4000, u32::MAX]).collect();
+    let values = [0.0, 1.0, -1.0, 0.5, 1e-3, 1e300, -1e300, f64::NAN, f64::INFINITY, 6.0, 2.0];
     for _ in 0..20 {
         let slave = Slave::new("fuzz-calls");
         let mut states = Vec::new();

@@ -140,9 +140,8 @@ fn run_to_end(name: &str, dof: i32) -> Vec<f64> {
 #[test]
 fn hundred_instances_and_threads_give_the_same_results_as_one() {
     let reference = run_to_end("alone", 2);
-    let mut slaves: Vec<Slave> = (0..100)
-        .map(|i| Slave::initialised(&format!("many{i}"), &FULL_DIRTY, &[("dof", 2)], 1e-6))
-        .collect();
+    let mut slaves: Vec<Slave> =
+        (0..100).map(|i| Slave::initialised(&format!("many{i}"), &FULL_DIRTY, &[("dof", 2)], 1e-6)).collect();
     for _ in 0..400 {
         for slave in slaves.iter_mut() {
             assert_eq!(slave.step(1e-2), OK);
@@ -151,9 +150,7 @@ fn hundred_instances_and_threads_give_the_same_results_as_one() {
     for slave in &slaves {
         assert_eq!(slave.reals(&main_outputs()), reference);
     }
-    let threads: Vec<_> = (0..4)
-        .map(|i| std::thread::spawn(move || run_to_end(&format!("thread{i}"), 2)))
-        .collect();
+    let threads: Vec<_> = (0..4).map(|i| std::thread::spawn(move || run_to_end(&format!("thread{i}"), 2))).collect();
     for thread in threads {
         assert_eq!(thread.join().unwrap(), reference);
     }
@@ -218,11 +215,8 @@ fn a_serialized_state_continues_bit_identically_in_another_process() {
         assert_eq!(slave.step(1e-2), OK);
         mine.extend(slave.reals(&main_outputs()).iter().map(|v| v.to_bits()));
     }
-    let theirs: Vec<u64> = std::fs::read_to_string(&out_file)
-        .unwrap()
-        .split_whitespace()
-        .map(|s| s.parse().unwrap())
-        .collect();
+    let theirs: Vec<u64> =
+        std::fs::read_to_string(&out_file).unwrap().split_whitespace().map(|s| s.parse().unwrap()).collect();
     assert_eq!(theirs, mine);
     std::fs::remove_dir_all(dir).unwrap();
 }

@@ -1,8 +1,12 @@
 //! Model-level tests: the physics against balances, limits and independent
 //! computations, through the safe simulation API.
 
+use nalgebra::SVector;
+use shell_conveyor::model::one_dof::OneDof;
+use shell_conveyor::model::two_dof::TwoDof;
 use shell_conveyor::model::{Dof, Outputs, Params, Plant};
 use shell_conveyor::simulation::Simulation;
+use shell_conveyor::solver::OdeSystem;
 use shell_conveyor::variables::start_params;
 
 fn params_for(m_conveyor: f64, f_n: f64, f_f: f64) -> Params {
@@ -40,16 +44,9 @@ fn one_pass_moves_the_conveyor_one_pitch_then_it_rests() {
         for dof in [Dof::One, Dof::Two] {
             let out = run(params, dof, 1e-6, 1e-3, 4.0);
             let (_, last) = out.last().unwrap();
-            assert!(
-                (last.x_conv - params.x_step()).abs() < 1e-9,
-                "{dof:?}: x = {}",
-                last.x_conv
-            );
+            assert!((last.x_conv - params.x_step()).abs() < 1e-9, "{dof:?}: x = {}", last.x_conv);
             assert!(last.v_conv.abs() < 1e-6 && !last.engaged && last.passes == 1);
-            assert!(
-                out.iter().all(|(_, o)| o.v_conv > -1e-4),
-                "{dof:?}: the conveyor runs backwards"
-            );
+            assert!(out.iter().all(|(_, o)| o.v_conv > -1e-4), "{dof:?}: the conveyor runs backwards");
             let v_max = out.iter().map(|(_, o)| o.v_conv).fold(0.0, f64::max);
             assert!(v_max > 0.09, "{dof:?}: v_max = {v_max}");
         }
@@ -74,11 +71,7 @@ fn dwell_balance(p: &Params) -> (f64, f64, f64) {
         0.5 * (lo + hi)
     };
     let pressures = |omega: f64| {
-        let p2 = bisect(
-            &|p2| q * omega - flow(p2 - p.p0, p.r2_open) - p.z2 * p2,
-            p.p0,
-            p.pg_mean,
-        );
+        let p2 = bisect(&|p2| q * omega - flow(p2 - p.p0, p.r2_open) - p.z2 * p2, p.p0, p.pg_mean);
         (p2 + p.b_d * omega / q, p2)
     };
     let omega = bisect(
@@ -100,18 +93,10 @@ fn dwell_with_open_valve_matches_the_algebraic_balance() {
         let (omega, p1, p2) = dwell_balance(&params);
         // Average over three ripple periods (2π/30π s each) in the dwell.
         let out = run(params, dof, 1e-8, 1e-4, 4.0);
-        let window: Vec<_> = out
-            .iter()
-            .filter(|(t, _)| *t > 4.0 - 0.2 + 1e-9)
-            .map(|(_, o)| o)
-            .collect();
+        let window: Vec<_> = out.iter().filter(|(t, _)| *t > 4.0 - 0.2 + 1e-9).map(|(_, o)| o).collect();
         let mean = |f: fn(&Outputs) -> f64| window.iter().map(|o| f(o)).sum::<f64>() / window.len() as f64;
         assert!(window.iter().all(|o| !o.engaged));
-        assert!(
-            (mean(|o| o.omega1) - omega).abs() < 1e-3 * omega,
-            "omega {} vs {omega}",
-            mean(|o| o.omega1)
-        );
+        assert!((mean(|o| o.omega1) - omega).abs() < 1e-3 * omega, "omega {} vs {omega}", mean(|o| o.omega1));
         assert!((mean(|o| o.p1) - p1).abs() < 1e-3 * p1, "p1 {} vs {p1}", mean(|o| o.p1));
         assert!((mean(|o| o.p2) - p2).abs() < 1e-3 * p2, "p2 {} vs {p2}", mean(|o| o.p2));
         // The paper's empty conveyor: about 2.0 MPa at the inlet.
@@ -123,45 +108,23 @@ fn dwell_with_open_valve_matches_the_algebraic_balance() {
 fn paper_claims_hold_for_the_empty_and_the_full_dirty_conveyor() {
     let stats = |params: Params| {
         let out = run(params, Dof::One, 1e-8, 1e-4, 4.0);
-        let (t_max, max_p1) = out
-            .iter()
-            .map(|(t, o)| (*t, o.p1))
-            .fold((0.0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
-        let pass_end = out
-            .iter()
-            .filter(|(_, o)| o.engaged)
-            .map(|(t, _)| *t)
-            .fold(0.0, f64::max);
-        let min_omega = out
-            .iter()
-            .filter(|(t, _)| *t > 0.5)
-            .map(|(_, o)| o.omega1)
-            .fold(f64::MAX, f64::min);
+        let (t_max, max_p1) =
+            out.iter().map(|(t, o)| (*t, o.p1)).fold((0.0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+        let pass_end = out.iter().filter(|(_, o)| o.engaged).map(|(t, _)| *t).fold(0.0, f64::max);
+        let min_omega = out.iter().filter(|(t, _)| *t > 0.5).map(|(_, o)| o.omega1).fold(f64::MAX, f64::min);
         let mid = out.iter().find(|(t, _)| (*t - 1.6).abs() < 1e-9).unwrap().1.p1;
         (out.last().unwrap().1.p1, max_p1, t_max, pass_end, min_omega, mid)
     };
     let (p1_end, max_p1, t_max, pass_end, _, mid_empty) = stats(empty_clean());
     // MODEL.md §6, measured on two independent implementations.
     assert!((p1_end / 1e6 - 2.00463).abs() < 2e-4, "{p1_end}");
-    assert!(
-        (max_p1 / 1e6 - 2.6385).abs() < 5e-4 && (t_max - 0.0705).abs() < 1e-3,
-        "{max_p1} at {t_max}"
-    );
+    assert!((max_p1 / 1e6 - 2.6385).abs() < 5e-4 && (t_max - 0.0705).abs() < 1e-3, "{max_p1} at {t_max}");
     assert!((pass_end - 3.2912).abs() < 2e-4, "{pass_end}");
     let (p1_end_full, max_p1, t_max, pass_end, min_omega, mid_full) = stats(full_dirty());
-    assert!(
-        (max_p1 / 1e6 - 2.6693).abs() < 5e-4 && (t_max - 1.829).abs() < 2e-3,
-        "{max_p1} at {t_max}"
-    );
-    assert!(
-        (pass_end - 3.5323).abs() < 2e-4 && (min_omega - 88.88).abs() < 0.01,
-        "{pass_end} {min_omega}"
-    );
+    assert!((max_p1 / 1e6 - 2.6693).abs() < 5e-4 && (t_max - 1.829).abs() < 2e-3, "{max_p1} at {t_max}");
+    assert!((pass_end - 3.5323).abs() < 2e-4 && (min_omega - 88.88).abs() < 0.01, "{pass_end} {min_omega}");
     assert!(mid_full > mid_empty + 0.3e6, "heavier load, higher pressure");
-    assert!(
-        (p1_end_full - p1_end).abs() < 1e-3 * p1_end,
-        "in the dwell all cases are alike"
-    );
+    assert!((p1_end_full - p1_end).abs() < 1e-3 * p1_end, "in the dwell all cases are alike");
 }
 
 #[test]
@@ -206,14 +169,8 @@ fn relative_difference(a: &[(f64, Outputs)], b: &[(f64, Outputs)]) -> f64 {
     signals
         .iter()
         .map(|f| {
-            let (lo, hi) = b
-                .iter()
-                .fold((f64::MAX, f64::MIN), |(lo, hi), (_, o)| (lo.min(f(o)), hi.max(f(o))));
-            a.iter()
-                .zip(b)
-                .map(|((_, x), (_, y))| (f(x) - f(y)).abs())
-                .fold(0.0, f64::max)
-                / (hi - lo)
+            let (lo, hi) = b.iter().fold((f64::MAX, f64::MIN), |(lo, hi), (_, o)| (lo.min(f(o)), hi.max(f(o))));
+            a.iter().zip(b).map(|((_, x), (_, y))| (f(x) - f(y)).abs()).fold(0.0, f64::max) / (hi - lo)
         })
         .fold(0.0, f64::max)
 }
@@ -233,10 +190,7 @@ fn results_do_not_depend_on_the_communication_step() {
     for dof in [Dof::One, Dof::Two] {
         let sample = |h: f64| {
             let every = (1e-2 / h).round() as usize;
-            run(empty_clean(), dof, 1e-6, h, 4.0)
-                .into_iter()
-                .step_by(every)
-                .collect::<Vec<_>>()
+            run(empty_clean(), dof, 1e-6, h, 4.0).into_iter().step_by(every).collect::<Vec<_>>()
         };
         let coarse = sample(1e-2);
         for h in [1e-3, 1e-4] {
@@ -275,15 +229,68 @@ fn closing_after_the_pass_stops_the_conveyor_at_one_pitch() {
         assert!((o.x_conv - params.x_step()).abs() < 1e-9);
         assert!((-20.0..-8.0).contains(&min_omega), "{dof:?}: swing back to {min_omega}");
         assert!((1.7e6..2.5e6).contains(&max_p2), "{dof:?}: p2 peak {max_p2}");
-        assert!(
-            (2.0..6.0).contains(&(o.phi1 - phi_closed)),
-            "{dof:?}: turned {}",
-            o.phi1 - phi_closed
-        );
-        assert!(
-            o.omega1.abs() < 1e-2 && min_p > -1e5,
-            "{dof:?}: omega {} p_min {min_p}",
-            o.omega1
-        );
+        assert!((2.0..6.0).contains(&(o.phi1 - phi_closed)), "{dof:?}: turned {}", o.phi1 - phi_closed);
+        assert!(o.omega1.abs() < 1e-2 && min_p > -1e5, "{dof:?}: omega {} p_min {min_p}", o.omega1);
+    }
+}
+
+/// The analytic Jacobian and ∂f/∂t against central differences of the
+/// right-hand side, in engagement and dwell, with the spool moving, at rest
+/// and centred.
+fn check_jacobian<const N: usize, S: OdeSystem<N>>(system: &S, t: f64, y: SVector<f64, N>, label: &str) {
+    let (f, jacobian, dfdt) = system.rhs_and_jacobian(t, &y);
+    assert_eq!(f, system.rhs(t, &y), "{label}: f differs");
+    for column in 0..=N {
+        let (delta, numeric) = if column < N {
+            let delta = 1e-6 * y[column].abs().max(1e-3);
+            let (mut up, mut down) = (y, y);
+            up[column] += delta;
+            down[column] -= delta;
+            (delta, (system.rhs(t, &up) - system.rhs(t, &down)) / (2.0 * delta))
+        } else {
+            let delta = 1e-7;
+            (delta, (system.rhs(t + delta, &y) - system.rhs(t - delta, &y)) / (2.0 * delta))
+        };
+        let analytic: SVector<f64, N> = if column < N { jacobian.column(column).into() } else { dfdt };
+        for row in 0..N {
+            let scale = analytic[row].abs().max(numeric[row].abs()).max(1e-9 * jacobian.row(row).amax());
+            let error = (analytic[row] - numeric[row]).abs() / scale.max(f64::MIN_POSITIVE);
+            assert!(
+                error < 2e-4,
+                "{label}: d f[{row}] / d y[{column}]: analytic {} numeric {} (delta {delta})",
+                analytic[row],
+                numeric[row]
+            );
+        }
+    }
+}
+
+#[test]
+fn analytic_jacobians_match_finite_differences() {
+    use shell_conveyor::model::hydraulics::Valve;
+    let params = Params { i_a: 2e-4, ..full_dirty() };
+    let valves = [
+        ("moving", Valve { t0: 0.0, u0: 0.2, command: 1.0 }),
+        ("open", Valve { t0: 0.0, u0: 1.0, command: 1.0 }),
+        ("centred", Valve { t0: 0.0, u0: 0.0, command: 0.0 }),
+    ];
+    for (valve_label, valve) in valves {
+        for (zone, phi) in [(0, 40.0), (0, 160.0), (0, 300.0), (1, 400.0)] {
+            let label = format!("{valve_label}, zone {zone}, phi {phi}");
+            let plant = Plant::new(params, Dof::One).unwrap();
+            let mode = plant.mode_in_zone(zone, valve);
+            let one = OneDof { plant, mode };
+            check_jacobian(&one, 0.013, SVector::<f64, 4>::new(phi, 95.0, 2.3e6, 0.9e6), &format!("1-DOF {label}"));
+            check_jacobian(
+                &one,
+                0.013,
+                SVector::<f64, 4>::new(phi, 0.05, 0.61e6, 0.5995e6),
+                &format!("1-DOF slow {label}"),
+            );
+            let plant = Plant::new(params, Dof::Two).unwrap();
+            let two = TwoDof { plant, mode: plant.mode_in_zone(zone, valve) };
+            let y = SVector::<f64, 6>::new(phi, 95.0, 2e-4, 0.3, 2.3e6, 0.9e6);
+            check_jacobian(&two, 0.013, y, &format!("2-DOF {label}"));
+        }
     }
 }

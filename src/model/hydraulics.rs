@@ -13,10 +13,7 @@ pub fn orifice(dp: f64, r: f64, dp_lam: f64) -> (f64, f64) {
     } else {
         let q_lam = (dp_lam / r).sqrt();
         let s = dp / dp_lam;
-        (
-            q_lam * s * (1.25 - 0.25 * s * s),
-            q_lam / dp_lam * (1.25 - 0.75 * s * s),
-        )
+        (q_lam * s * (1.25 - 0.25 * s * s), q_lam / dp_lam * (1.25 - 0.75 * s * s))
     }
 }
 
@@ -41,10 +38,7 @@ pub fn cavitation_inflow(p: f64, g: f64) -> (f64, f64) {
 /// Supply pressure pG(t) and its time derivative (eq. 18).
 pub fn supply_pressure(params: &Params, t: f64) -> (f64, f64) {
     let (sin, cos) = (params.pg_omega * t).sin_cos();
-    (
-        params.pg_mean + params.pg_amp * sin,
-        params.pg_amp * params.pg_omega * cos,
-    )
+    (params.pg_mean + params.pg_amp * sin, params.pg_amp * params.pg_omega * cos)
 }
 
 /// One stretch of the spool's travel: from opening `u0` at `t0` towards the
@@ -83,11 +77,7 @@ impl Valve {
 
     /// The segment that starts at the kink.
     pub fn at_rest(&self, t_open: f64) -> Valve {
-        Valve {
-            t0: self.kink_time(t_open),
-            u0: self.command,
-            command: self.command,
-        }
+        Valve { t0: self.kink_time(t_open), u0: self.command, command: self.command }
     }
 }
 
@@ -118,33 +108,11 @@ pub fn distributor(params: &Params, valve: &Valve, t: f64, p1: f64, p2: f64) -> 
     let dq2_dt = -q2 / (2.0 * r2) * (params.r2_open - params.r2_closed) * du_dt;
     if valve.is_centred() {
         let (q1, dq1_ddp) = orifice(params.p0 - p1, r1, params.dp_lam);
-        return Flows {
-            pg,
-            u,
-            r1,
-            r2,
-            q1,
-            q2,
-            dq1_dp1: -dq1_ddp,
-            dq2_dp2: dq2_ddp,
-            dq1_dt: 0.0,
-            dq2_dt,
-        };
+        return Flows { pg, u, r1, r2, q1, q2, dq1_dp1: -dq1_ddp, dq2_dp2: dq2_ddp, dq1_dt: 0.0, dq2_dt };
     }
     let (q1, dq1_ddp) = orifice(pg - p1, r1, params.dp_lam);
     let dq1_dt = dq1_ddp * dpg_dt - q1 / (2.0 * r1) * (params.r1_open - params.r1_closed) * du_dt;
-    Flows {
-        pg,
-        u,
-        r1,
-        r2,
-        q1,
-        q2,
-        dq1_dp1: -dq1_ddp,
-        dq2_dp2: dq2_ddp,
-        dq1_dt,
-        dq2_dt,
-    }
+    Flows { pg, u, r1, r2, q1, q2, dq1_dp1: -dq1_ddp, dq2_dp2: dq2_ddp, dq1_dt, dq2_dt }
 }
 
 #[cfg(test)]
@@ -181,20 +149,12 @@ mod tests {
 
     #[test]
     fn spool_ramps_at_the_rate_limit_and_rests_at_the_command() {
-        let valve = Valve {
-            t0: 0.0,
-            u0: 0.0,
-            command: 1.0,
-        };
+        let valve = Valve { t0: 0.0, u0: 0.0, command: 1.0 };
         assert!((valve.kink_time(0.04) - 0.04).abs() < 1e-15);
         assert!((valve.opening(0.02, 0.04).0 - 0.5).abs() < 1e-15);
         let rest = valve.at_rest(0.04);
         assert!(!rest.is_moving() && rest.u0 == 1.0 && !rest.is_centred());
-        let closing = Valve {
-            t0: 1.0,
-            u0: 0.5,
-            command: 0.0,
-        };
+        let closing = Valve { t0: 1.0, u0: 0.5, command: 0.0 };
         assert!((closing.kink_time(0.04) - 1.02).abs() < 1e-15);
         assert!(!closing.is_centred() && closing.at_rest(0.04).is_centred());
     }

@@ -19,19 +19,25 @@ pub struct Cross {
     beta_at_zero: f64,
 }
 
-/// Kinematic quantities at one motor angle.
+/// Transmission ratio and its derivatives at one motor angle: what the
+/// equations of motion need.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Kinematics {
-    /// Driver angle relative to the nearest roller.
-    pub alpha: f64,
-    /// Cross angle, continuous over passes.
-    pub beta: f64,
+pub struct Ratio {
     /// Transmission ratio dbeta/dalpha.
     pub i3: f64,
     /// di3/dalpha.
     pub di3: f64,
     /// d²i3/dalpha², needed by the Jacobian.
     pub d2i3: f64,
+}
+
+/// Angles at one motor angle: what the outputs add.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Angles {
+    /// Driver angle relative to the nearest roller.
+    pub alpha: f64,
+    /// Cross angle, continuous over passes.
+    pub beta: f64,
 }
 
 impl Cross {
@@ -45,7 +51,7 @@ impl Cross {
             i13: params.i13,
             beta_at_zero: 0.0,
         };
-        cross.beta_at_zero = cross.kinematics(cross.zone_of(0.0), 0.0).beta;
+        cross.beta_at_zero = cross.angles(cross.zone_of(0.0), 0.0).beta;
         cross
     }
 
@@ -102,35 +108,38 @@ impl Cross {
         (zone + 1).div_euclid(2)
     }
 
-    /// Kinematics in `zone` at phi1 (the zone's formulas, continued smoothly).
-    pub fn kinematics(&self, zone: i64, phi1: f64) -> Kinematics {
+    /// Transmission ratio in `zone` at phi1 (the zone's formulas, continued
+    /// smoothly beyond its edges).
+    pub fn ratio(&self, zone: i64, phi1: f64) -> Ratio {
+        if !Self::is_engaged(zone) {
+            return Ratio { i3: 0.0, di3: 0.0, d2i3: 0.0 };
+        }
+        let mu = self.mu;
+        let local = self.theta(phi1) - zone.div_euclid(2) as f64 * self.roller_pitch;
+        let (sin, cos) = local.sin_cos();
+        let denominator = mu * mu - 2.0 * mu * cos + 1.0;
+        let inverse = 1.0 / denominator;
+        let scale = mu * (1.0 - mu * mu) * inverse * inverse;
+        Ratio {
+            i3: (mu * cos - 1.0) * inverse,
+            di3: scale * sin,
+            d2i3: scale * (cos * denominator - 4.0 * mu * sin * sin) * inverse,
+        }
+    }
+
+    /// Driver and cross angles in `zone` at phi1.
+    pub fn angles(&self, zone: i64, phi1: f64) -> Angles {
         let theta = self.theta(phi1);
         let nearest = ((theta + self.roller_pitch / 2.0) / self.roller_pitch).floor();
         let alpha = theta - nearest * self.roller_pitch;
         let k = zone.div_euclid(2) as f64;
-        if !Self::is_engaged(zone) {
-            return Kinematics {
-                alpha,
-                beta: k * self.slot_pitch + self.slot_pitch / 2.0,
-                i3: 0.0,
-                di3: 0.0,
-                d2i3: 0.0,
-            };
-        }
-        let mu = self.mu;
-        let local = theta - k * self.roller_pitch;
-        let (sin, cos) = local.sin_cos();
-        let denominator = mu * mu - 2.0 * mu * cos + 1.0;
-        let i3 = (mu * cos - 1.0) / denominator;
-        let di3 = mu * sin * (1.0 - mu * mu) / denominator.powi(2);
-        let d2i3 = mu * (1.0 - mu * mu) * (cos * denominator - 4.0 * mu * sin * sin) / denominator.powi(3);
-        Kinematics {
-            alpha,
-            beta: k * self.slot_pitch + sin.atan2(mu - cos),
-            i3,
-            di3,
-            d2i3,
-        }
+        let beta = if Self::is_engaged(zone) {
+            let (sin, cos) = (theta - k * self.roller_pitch).sin_cos();
+            k * self.slot_pitch + sin.atan2(self.mu - cos)
+        } else {
+            k * self.slot_pitch + self.slot_pitch / 2.0
+        };
+        Angles { alpha, beta }
     }
 }
 
@@ -150,9 +159,10 @@ mod tests {
         let step = 1e-3;
         for i in 1..50 {
             let phi = lo + (hi - lo) * f64::from(i) / 50.0;
-            let at = |p: f64| cross.kinematics(0, p);
+            let at = |p: f64| cross.ratio(0, p);
+            let beta = |p: f64| cross.angles(0, p).beta;
             let dalpha = cross.i13 * step;
-            let numeric_i3 = (at(phi + step).beta - at(phi - step).beta) / (2.0 * dalpha);
+            let numeric_i3 = (beta(phi + step) - beta(phi - step)) / (2.0 * dalpha);
             let numeric_di3 = (at(phi + step).i3 - at(phi - step).i3) / (2.0 * dalpha);
             let numeric_d2i3 = (at(phi + step).di3 - at(phi - step).di3) / (2.0 * dalpha);
             assert!((numeric_i3 - at(phi).i3).abs() < 1e-7, "i3 at phi {phi}");
@@ -167,13 +177,9 @@ mod tests {
         for zone in -3..6 {
             let (lo, hi) = cross.zone_bounds(zone);
             assert!(hi > lo);
-            let below = cross.kinematics(zone, hi);
-            let above = cross.kinematics(zone + 1, hi);
-            assert!(
-                (below.beta - above.beta).abs() < 1e-12,
-                "beta jumps at the top of zone {zone}"
-            );
-            assert!(below.i3.abs() < 1e-12 && above.i3.abs() < 1e-12);
+            let (below, above) = (cross.angles(zone, hi), cross.angles(zone + 1, hi));
+            assert!((below.beta - above.beta).abs() < 1e-12, "beta jumps at the top of zone {zone}");
+            assert!(cross.ratio(zone, hi).i3.abs() < 1e-12 && cross.ratio(zone + 1, hi).i3.abs() < 1e-12);
             assert_eq!(cross.zone_bounds(zone + 1).0, hi);
         }
     }
@@ -184,11 +190,10 @@ mod tests {
         assert_eq!(cross.zone_of(0.0), 0);
         let (_, hi) = cross.zone_bounds(0);
         let (_, next_hi) = cross.zone_bounds(2);
-        let turn = cross.kinematics(2, next_hi).beta - cross.kinematics(0, hi).beta;
+        let turn = cross.angles(2, next_hi).beta - cross.angles(0, hi).beta;
         assert!((turn - 2.0 * PI / 6.0).abs() < 1e-12);
-        let start = cross.kinematics(0, 0.0);
-        assert!(start.i3.abs() < 1e-12 && (start.beta + PI / 6.0).abs() < 1e-12);
+        assert!(cross.ratio(0, 0.0).i3.abs() < 1e-12 && (cross.angles(0, 0.0).beta + PI / 6.0).abs() < 1e-12);
         // Peak ratio of a shock-free six-slot cross is 1/(mu - 1) = 1.
-        assert!((cross.kinematics(0, (hi + 0.0) / 2.0).i3 - 1.0).abs() < 1e-12);
+        assert!((cross.ratio(0, hi / 2.0).i3 - 1.0).abs() < 1e-12);
     }
 }

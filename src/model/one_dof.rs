@@ -2,7 +2,7 @@
 
 use nalgebra::{SMatrix, SVector, Vector4};
 
-use super::maltese_cross::Kinematics;
+use super::maltese_cross::Ratio;
 use super::plant::{Mode, Outputs, Plant};
 use crate::solver::OdeSystem;
 
@@ -21,7 +21,7 @@ pub struct OneDof {
 /// Everything the right-hand side computes on the way, reused by the
 /// Jacobian and the outputs.
 struct Terms {
-    kin: Kinematics,
+    kin: Ratio,
     i_m: f64,
     di_m: f64,
     v: f64,
@@ -40,7 +40,7 @@ impl OneDof {
         let plant = &self.plant;
         let p = &plant.params;
         let (phi, omega, p1, p2) = (y[PHI], y[OMEGA], y[P1], y[P2]);
-        let kin = plant.cross.kinematics(self.mode.zone, phi);
+        let kin = plant.cross.ratio(self.mode.zone, phi);
         let flows = plant.flows(&self.mode, t, p1, p2);
         let i_m = p.i_m1 + kin.i3 * kin.i3 * plant.i_m2;
         let di_m = 2.0 * plant.i_m2 * kin.i3 * kin.di3 * p.i13;
@@ -87,7 +87,8 @@ impl OneDof {
         let conveyor_acceleration = kin.i3 * terms.domega + plant.params.i13 * kin.di3 * omega * omega;
         let _ = terms.flows;
         Outputs {
-            x_conv: plant.i_const / plant.params.i13 * (kin.beta - plant.cross.beta_at_zero()),
+            x_conv: plant.i_const / plant.params.i13
+                * (plant.cross.angles(self.mode.zone, y[PHI]).beta - plant.cross.beta_at_zero()),
             v_conv: terms.v,
             a_conv: plant.i_const * conveyor_acceleration,
             i_m: terms.i_m,
@@ -105,7 +106,7 @@ impl OdeSystem<4> for OneDof {
         self.terms(t, y).dydt
     }
 
-    fn jacobian(&self, t: f64, y: &SVector<f64, 4>) -> (SMatrix<f64, 4, 4>, SVector<f64, 4>) {
+    fn rhs_and_jacobian(&self, t: f64, y: &SVector<f64, 4>) -> (SVector<f64, 4>, SMatrix<f64, 4, 4>, SVector<f64, 4>) {
         let plant = &self.plant;
         let p = &plant.params;
         let e = self.terms(t, y);
@@ -129,7 +130,7 @@ impl OdeSystem<4> for OneDof {
         j[(P2, OMEGA)] = e.lines.dp2_domega;
         j[(P2, P2)] = e.lines.dp2_dp2;
         let dfdt = Vector4::new(0.0, 0.0, e.lines.dp1_dt, e.lines.dp2_dt);
-        (j, dfdt)
+        (e.dydt, j, dfdt)
     }
 
     fn event_indicator(&self, y: &SVector<f64, 4>) -> f64 {

@@ -95,12 +95,7 @@ impl Plant {
 
     pub fn mode_in_zone(&self, zone: i64, valve: Valve) -> Mode {
         let (zone_lo, zone_hi) = self.cross.zone_bounds(zone);
-        Mode {
-            zone,
-            zone_lo,
-            zone_hi,
-            valve,
-        }
+        Mode { zone, zone_lo, zone_hi, valve }
     }
 
     pub fn flows(&self, mode: &Mode, t: f64, p1: f64, p2: f64) -> Flows {
@@ -148,16 +143,17 @@ impl Plant {
 
     /// Outputs that depend only on the hydraulics and the cross.
     pub fn common_outputs(&self, mode: &Mode, t: f64, phi1: f64, omega1: f64, p1: f64, p2: f64) -> Outputs {
-        let kin = self.cross.kinematics(mode.zone, phi1);
+        let ratio = self.cross.ratio(mode.zone, phi1);
+        let angles = self.cross.angles(mode.zone, phi1);
         let flows = self.flows(mode, t, p1, p2);
         let m_m = self.q * (p1 - p2);
         Outputs {
             phi1,
             omega1,
-            alpha: kin.alpha,
-            beta: kin.beta,
-            i3: kin.i3,
-            di3_dalpha: kin.di3,
+            alpha: angles.alpha,
+            beta: angles.beta,
+            i3: ratio.i3,
+            di3_dalpha: ratio.di3,
             m_m,
             m_d: self.params.b_d * omega1,
             p1,

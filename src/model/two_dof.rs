@@ -1,17 +1,19 @@
 //! Flexible shaft behind the cross (paper eqs. 22–23 with MODEL.md §4's
-//! corrections): state (phi1, omega1, twist, psi_dot, p1, p2). The twist
-//! s(phi1) - psi is integrated directly, so stiff shafts lose no digits.
+//! corrections): state (phi1, omega1, twist, twist_rate, p1, p2). The twist
+//! δ = s(phi1) − ψ and its rate σ = i3·ω1 − ψ̇ are integrated directly: they
+//! are tiny differences of large angles and speeds, and the shaft torque
+//! k_t·δ + b_t·σ would otherwise lose its digits to cancellation.
 
 use nalgebra::{SMatrix, SVector, Vector6};
 
-use super::maltese_cross::Kinematics;
+use super::maltese_cross::Ratio;
 use super::plant::{LineRates, Mode, Outputs, Plant};
 use crate::solver::OdeSystem;
 
 const PHI: usize = 0;
 const OMEGA: usize = 1;
 const TWIST: usize = 2;
-const PSI_DOT: usize = 3;
+const TWIST_RATE: usize = 3;
 const P1: usize = 4;
 const P2: usize = 5;
 
@@ -23,16 +25,16 @@ pub struct TwoDof {
 }
 
 struct Terms {
-    kin: Kinematics,
+    kin: Ratio,
     i_1: f64,
     di_1: f64,
     m_torz: f64,
-    sign: f64,
     dsign: f64,
     m_z: f64,
     dir: f64,
     domega: f64,
     dpsi_dot: f64,
+    dtwist_rate: f64,
     lines: LineRates,
 }
 
@@ -40,28 +42,30 @@ impl TwoDof {
     fn terms(&self, t: f64, y: &SVector<f64, 6>) -> Terms {
         let plant = &self.plant;
         let p = &plant.params;
-        let (phi, omega, twist, psi_dot, p1, p2) = (y[PHI], y[OMEGA], y[TWIST], y[PSI_DOT], y[P1], y[P2]);
-        let kin = plant.cross.kinematics(self.mode.zone, phi);
+        let (phi, omega, twist, twist_rate, p1, p2) = (y[PHI], y[OMEGA], y[TWIST], y[TWIST_RATE], y[P1], y[P2]);
+        let kin = plant.cross.ratio(self.mode.zone, phi);
         let flows = plant.flows(&self.mode, t, p1, p2);
         let i_1 = p.i_m1 + kin.i3 * kin.i3 * p.i_a;
         let di_1 = 2.0 * p.i_a * kin.i3 * kin.di3 * p.i13;
-        let m_torz = p.k_t * twist + p.b_t * (kin.i3 * omega - psi_dot);
+        let m_torz = p.k_t * twist + p.b_t * twist_rate;
+        let psi_dot = kin.i3 * omega - twist_rate;
         let (sign, dsign) = plant.friction_sign(plant.i_const * psi_dot);
         let m_z = plant.f_f * plant.i_const * sign;
         let dir = 0.5 * omega * omega * di_1;
         let domega = (plant.q * (p1 - p2) - p.b_d * omega - kin.i3 * m_torz - dir) / i_1;
         let dpsi_dot = (m_torz - m_z) / plant.i_m2;
+        let dtwist_rate = p.i13 * kin.di3 * omega * omega + kin.i3 * domega - dpsi_dot;
         Terms {
             kin,
             i_1,
             di_1,
             m_torz,
-            sign,
             dsign,
             m_z,
             dir,
             domega,
             dpsi_dot,
+            dtwist_rate,
             lines: plant.line_rates(&flows, omega, p1, p2),
         }
     }
@@ -81,11 +85,11 @@ impl TwoDof {
     pub fn outputs(&self, t: f64, y: &SVector<f64, 6>) -> Outputs {
         let plant = &self.plant;
         let terms = self.terms(t, y);
-        let cross_side = (terms.kin.beta - plant.cross.beta_at_zero()) / plant.params.i13;
-        let _ = terms.sign;
+        let beta = plant.cross.angles(self.mode.zone, y[PHI]).beta;
+        let cross_side = (beta - plant.cross.beta_at_zero()) / plant.params.i13;
         Outputs {
             x_conv: plant.i_const * (cross_side - y[TWIST]),
-            v_conv: plant.i_const * y[PSI_DOT],
+            v_conv: plant.i_const * (terms.kin.i3 * y[OMEGA] - y[TWIST_RATE]),
             a_conv: plant.i_const * terms.dpsi_dot,
             i_m: terms.i_1,
             di_m_dphi1: terms.di_1,
@@ -100,42 +104,46 @@ impl TwoDof {
 impl OdeSystem<6> for TwoDof {
     fn rhs(&self, t: f64, y: &SVector<f64, 6>) -> SVector<f64, 6> {
         let e = self.terms(t, y);
-        let twist_rate = e.kin.i3 * y[OMEGA] - y[PSI_DOT];
-        Vector6::new(y[OMEGA], e.domega, twist_rate, e.dpsi_dot, e.lines.dp1, e.lines.dp2)
+        Vector6::new(y[OMEGA], e.domega, y[TWIST_RATE], e.dtwist_rate, e.lines.dp1, e.lines.dp2)
     }
 
-    fn jacobian(&self, t: f64, y: &SVector<f64, 6>) -> (SMatrix<f64, 6, 6>, SVector<f64, 6>) {
+    fn rhs_and_jacobian(&self, t: f64, y: &SVector<f64, 6>) -> (SVector<f64, 6>, SMatrix<f64, 6, 6>, SVector<f64, 6>) {
         let plant = &self.plant;
         let p = &plant.params;
         let e = self.terms(t, y);
         let omega = y[OMEGA];
         let (i3, di3, d2i3) = (e.kin.i3, e.kin.di3, e.kin.d2i3);
-        let dm_torz_dphi = p.b_t * omega * di3 * p.i13;
-        let dm_torz_domega = p.b_t * i3;
         let ddi_1_dphi = 2.0 * p.i_a * p.i13 * p.i13 * (di3 * di3 + i3 * d2i3);
-        let dn_dphi = -(di3 * p.i13 * e.m_torz + i3 * dm_torz_dphi) - 0.5 * omega * omega * ddi_1_dphi;
+        let dn_dphi = -di3 * p.i13 * e.m_torz - 0.5 * omega * omega * ddi_1_dphi;
+        // Friction torque against the conveyor speed i_const·(i3·ω1 − σ).
+        let dm_z_dv = plant.f_f * plant.i_const * e.dsign * plant.i_const;
 
         let mut j = SMatrix::<f64, 6, 6>::zeros();
         j[(PHI, OMEGA)] = 1.0;
         j[(OMEGA, PHI)] = (dn_dphi - e.domega * e.di_1) / e.i_1;
-        j[(OMEGA, OMEGA)] = (-p.b_d - i3 * dm_torz_domega - omega * e.di_1) / e.i_1;
+        j[(OMEGA, OMEGA)] = (-p.b_d - omega * e.di_1) / e.i_1;
         j[(OMEGA, TWIST)] = -i3 * p.k_t / e.i_1;
-        j[(OMEGA, PSI_DOT)] = i3 * p.b_t / e.i_1;
+        j[(OMEGA, TWIST_RATE)] = -i3 * p.b_t / e.i_1;
         j[(OMEGA, P1)] = plant.q / e.i_1;
         j[(OMEGA, P2)] = -plant.q / e.i_1;
-        j[(TWIST, PHI)] = di3 * p.i13 * omega;
-        j[(TWIST, OMEGA)] = i3;
-        j[(TWIST, PSI_DOT)] = -1.0;
-        j[(PSI_DOT, PHI)] = dm_torz_dphi / plant.i_m2;
-        j[(PSI_DOT, OMEGA)] = dm_torz_domega / plant.i_m2;
-        j[(PSI_DOT, TWIST)] = p.k_t / plant.i_m2;
-        j[(PSI_DOT, PSI_DOT)] = (-p.b_t - plant.f_f * plant.i_const * e.dsign * plant.i_const) / plant.i_m2;
+        j[(TWIST, TWIST_RATE)] = 1.0;
+        let i_2 = plant.i_m2;
+        j[(TWIST_RATE, PHI)] = p.i13 * p.i13 * d2i3 * omega * omega
+            + p.i13 * di3 * e.domega
+            + i3 * j[(OMEGA, PHI)]
+            + dm_z_dv * di3 * p.i13 * omega / i_2;
+        j[(TWIST_RATE, OMEGA)] = 2.0 * p.i13 * di3 * omega + i3 * j[(OMEGA, OMEGA)] + dm_z_dv * i3 / i_2;
+        j[(TWIST_RATE, TWIST)] = i3 * j[(OMEGA, TWIST)] - p.k_t / i_2;
+        j[(TWIST_RATE, TWIST_RATE)] = i3 * j[(OMEGA, TWIST_RATE)] - (p.b_t + dm_z_dv) / i_2;
+        j[(TWIST_RATE, P1)] = i3 * j[(OMEGA, P1)];
+        j[(TWIST_RATE, P2)] = i3 * j[(OMEGA, P2)];
         j[(P1, OMEGA)] = e.lines.dp1_domega;
         j[(P1, P1)] = e.lines.dp1_dp1;
         j[(P2, OMEGA)] = e.lines.dp2_domega;
         j[(P2, P2)] = e.lines.dp2_dp2;
         let dfdt = Vector6::new(0.0, 0.0, 0.0, 0.0, e.lines.dp1_dt, e.lines.dp2_dt);
-        (j, dfdt)
+        let f = Vector6::new(y[OMEGA], e.domega, y[TWIST_RATE], e.dtwist_rate, e.lines.dp1, e.lines.dp2);
+        (f, j, dfdt)
     }
 
     fn event_indicator(&self, y: &SVector<f64, 6>) -> f64 {
@@ -143,8 +151,12 @@ impl OdeSystem<6> for TwoDof {
     }
 
     fn nominal(&self) -> SVector<f64, 6> {
-        let p = self.plant.nominal_pressure();
-        let twist = self.plant.nominal_torque() / self.plant.params.k_t;
-        Vector6::new(1.0, 1.0, twist, 1.0, p, p)
+        let plant = &self.plant;
+        let pressure = plant.nominal_pressure();
+        // The shaft torque feeds the conveyor acceleration directly: hold it
+        // to a tenth of the motor's nominal torque.
+        let torque = 0.1 * plant.nominal_torque();
+        let impedance = plant.params.b_t + (plant.params.k_t * plant.i_m2).sqrt();
+        Vector6::new(1.0, 1.0, torque / plant.params.k_t, torque / impedance, pressure, pressure)
     }
 }

@@ -4,65 +4,77 @@
 
 use nalgebra::{SMatrix, SVector};
 
-/// Factors of P·A = L·U, stored in one matrix, and the row permutation.
+/// Factors of P·A = L·U in one row-major array (unit diagonal of L
+/// implied), the reciprocal pivots and the row exchanges.
 #[derive(Clone, Copy, Debug)]
 pub struct Lu<const N: usize> {
-    factors: SMatrix<f64, N, N>,
+    factors: [[f64; N]; N],
+    inverse_diagonal: [f64; N],
     pivots: [usize; N],
 }
 
 impl<const N: usize> Lu<N> {
-    /// Factors `a`; `None` if it is singular (or not finite).
-    pub fn new(mut a: SMatrix<f64, N, N>) -> Option<Self> {
+    /// Factors `matrix`; `None` if it is singular (or not finite).
+    pub fn new(matrix: SMatrix<f64, N, N>) -> Option<Self> {
+        let mut a = [[0.0; N]; N];
+        for (i, row) in a.iter_mut().enumerate() {
+            for (j, value) in row.iter_mut().enumerate() {
+                *value = matrix[(i, j)];
+            }
+        }
         let mut pivots = [0; N];
+        let mut inverse_diagonal = [0.0; N];
         for k in 0..N {
-            let (mut pivot, mut largest) = (k, a[(k, k)].abs());
+            let mut pivot = k;
             for i in k + 1..N {
-                if a[(i, k)].abs() > largest {
-                    (pivot, largest) = (i, a[(i, k)].abs());
+                if a[i][k].abs() > a[pivot][k].abs() {
+                    pivot = i;
                 }
             }
+            let largest = a[pivot][k].abs();
             if !(largest > 0.0 && largest.is_finite()) {
                 return None;
             }
             pivots[k] = pivot;
-            if pivot != k {
-                a.swap_rows(pivot, k);
-            }
-            let inverse = 1.0 / a[(k, k)];
-            for i in k + 1..N {
-                let factor = a[(i, k)] * inverse;
-                a[(i, k)] = factor;
-                if factor != 0.0 {
-                    for j in k + 1..N {
-                        a[(i, j)] -= factor * a[(k, j)];
-                    }
+            a.swap(pivot, k);
+            let inverse = 1.0 / a[k][k];
+            inverse_diagonal[k] = inverse;
+            let pivot_row = a[k];
+            for row in a.iter_mut().skip(k + 1) {
+                let factor = row[k] * inverse;
+                row[k] = factor;
+                for j in k + 1..N {
+                    row[j] -= factor * pivot_row[j];
                 }
             }
         }
-        Some(Lu { factors: a, pivots })
+        Some(Lu { factors: a, inverse_diagonal, pivots })
     }
 
     /// Solves A·x = b.
-    pub fn solve(&self, mut b: SVector<f64, N>) -> SVector<f64, N> {
+    pub fn solve(&self, b: SVector<f64, N>) -> SVector<f64, N> {
+        let mut x = [0.0; N];
+        x.copy_from_slice(b.as_slice());
         for k in 0..N {
-            b.swap_rows(k, self.pivots[k]);
+            x.swap(k, self.pivots[k]);
         }
         for i in 0..N {
-            let mut sum = b[i];
+            let row = &self.factors[i];
+            let mut sum = x[i];
             for j in 0..i {
-                sum -= self.factors[(i, j)] * b[j];
+                sum -= row[j] * x[j];
             }
-            b[i] = sum;
+            x[i] = sum;
         }
         for i in (0..N).rev() {
-            let mut sum = b[i];
+            let row = &self.factors[i];
+            let mut sum = x[i];
             for j in i + 1..N {
-                sum -= self.factors[(i, j)] * b[j];
+                sum -= row[j] * x[j];
             }
-            b[i] = sum / self.factors[(i, i)];
+            x[i] = sum * self.inverse_diagonal[i];
         }
-        b
+        SVector::from(x)
     }
 }
 

@@ -3,19 +3,23 @@
 //! and location of state events. Its whole state is a small `Copy` value, so
 //! saving and restoring it is exact. Nothing here knows about the model.
 
+mod dopri5;
 mod lu;
 mod rodas4;
 
+pub use dopri5::Dopri5;
 pub use rodas4::{Rodas4, StepEnd};
 
 use nalgebra::{SMatrix, SVector};
+
+use crate::codec::{DecodeError, Reader};
 
 /// A system y' = f(t, y) with piecewise-smooth structure.
 pub trait OdeSystem<const N: usize> {
     fn rhs(&self, t: f64, y: &SVector<f64, N>) -> SVector<f64, N>;
 
-    /// ∂f/∂y and ∂f/∂t at (t, y).
-    fn jacobian(&self, t: f64, y: &SVector<f64, N>) -> (SMatrix<f64, N, N>, SVector<f64, N>);
+    /// f, ∂f/∂y and ∂f/∂t at (t, y), in one pass over the model.
+    fn rhs_and_jacobian(&self, t: f64, y: &SVector<f64, N>) -> (SVector<f64, N>, SMatrix<f64, N, N>, SVector<f64, N>);
 
     /// Non-negative while the current formulas hold; the integrator locates
     /// the time where it turns negative and stops there.
@@ -25,6 +29,72 @@ pub trait OdeSystem<const N: usize> {
     /// tolerance is the relative tolerance times this.
     fn nominal(&self) -> SVector<f64, N>;
 }
+
+/// What the simulation needs of an integrator: it owns the state and steps
+/// it towards a limit, keeps its last step for interpolation, and saves
+/// itself exactly.
+pub trait Integrator<const N: usize>: Copy + std::fmt::Debug {
+    fn new(t: f64, y: SVector<f64, N>, rtol: f64) -> Self;
+    fn t(&self) -> f64;
+    fn y(&self) -> &SVector<f64, N>;
+    /// Start of the last accepted step (the current time if there is none).
+    fn t_previous(&self) -> f64;
+    /// Continues from (t, y), forgetting the last step (after an input change).
+    fn restart(&mut self, t: f64, y: SVector<f64, N>);
+    /// Replaces the current state (an event's reset), keeping the last step
+    /// for interpolation before it.
+    fn jump(&mut self, y: SVector<f64, N>);
+    /// State at time t inside the last accepted step (or at its end).
+    fn interpolate(&self, t: f64) -> SVector<f64, N>;
+    /// One accepted step, not beyond `t_limit`, landing on it exactly when it
+    /// is reached, cut back to an event where the indicator turns negative.
+    fn step<S: OdeSystem<N>>(&mut self, system: &S, t_limit: f64) -> Result<StepEnd, SolverError>;
+    fn stats(&self) -> Stats;
+    fn encode(&self, w: &mut crate::codec::Writer);
+    fn decode(r: &mut Reader) -> Result<Self, DecodeError>;
+}
+
+macro_rules! integrator_impl {
+    ($integrator:ident) => {
+        impl<const N: usize> Integrator<N> for $integrator<N> {
+            fn new(t: f64, y: SVector<f64, N>, rtol: f64) -> Self {
+                $integrator::new(t, y, rtol)
+            }
+            fn t(&self) -> f64 {
+                $integrator::t(self)
+            }
+            fn y(&self) -> &SVector<f64, N> {
+                $integrator::y(self)
+            }
+            fn t_previous(&self) -> f64 {
+                $integrator::t_previous(self)
+            }
+            fn restart(&mut self, t: f64, y: SVector<f64, N>) {
+                $integrator::restart(self, t, y)
+            }
+            fn jump(&mut self, y: SVector<f64, N>) {
+                $integrator::jump(self, y)
+            }
+            fn interpolate(&self, t: f64) -> SVector<f64, N> {
+                $integrator::interpolate(self, t)
+            }
+            fn step<S: OdeSystem<N>>(&mut self, system: &S, t_limit: f64) -> Result<StepEnd, SolverError> {
+                $integrator::step(self, system, t_limit)
+            }
+            fn stats(&self) -> Stats {
+                self.stats
+            }
+            fn encode(&self, w: &mut crate::codec::Writer) {
+                $integrator::encode(self, w)
+            }
+            fn decode(r: &mut Reader) -> Result<Self, DecodeError> {
+                $integrator::decode(r)
+            }
+        }
+    };
+}
+integrator_impl!(Rodas4);
+integrator_impl!(Dopri5);
 
 /// Why the integrator could not go on.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -58,4 +128,40 @@ pub struct Stats {
     pub accepted_steps: u64,
     pub rejected_steps: u64,
     pub events: u64,
+}
+
+/// Time in [a, b] where a continuous indicator, >= 0 at a and < 0 at b,
+/// turns negative (Illinois method; the result is on the negative side).
+pub fn locate_crossing(indicator: impl Fn(f64) -> f64, mut a: f64, mut b: f64, mut ga: f64, mut gb: f64) -> f64 {
+    let mut side = 0;
+    for _ in 0..100 {
+        if b - a <= 4.0 * f64::EPSILON * b.abs().max(1.0) {
+            break;
+        }
+        let secant = if ga > 0.0 && gb < 0.0 { (a * gb - b * ga) / (gb - ga) } else { 0.5 * (a + b) };
+        let c = if secant > a && secant < b { secant } else { 0.5 * (a + b) };
+        let gc = indicator(c);
+        if gc < 0.0 {
+            (b, gb) = (c, gc);
+            if side == -1 {
+                ga *= 0.5;
+            }
+            side = -1;
+        } else {
+            (a, ga) = (c, gc);
+            if side == 1 {
+                gb *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    b
+}
+
+fn read_vector<const N: usize>(r: &mut Reader, what: &str) -> Result<SVector<f64, N>, DecodeError> {
+    let mut v = SVector::<f64, N>::zeros();
+    for x in v.iter_mut() {
+        *x = r.finite(what)?;
+    }
+    Ok(v)
 }

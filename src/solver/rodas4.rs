@@ -1,7 +1,7 @@
 use nalgebra::SVector;
 
 use super::lu::Lu;
-use super::{OdeSystem, SolverError, Stats};
+use super::{read_vector, OdeSystem, SolverError, Stats};
 use crate::codec::{DecodeError, Reader, Writer};
 
 // Coefficients of RODAS4 (Hairer & Wanner, Solving ODEs II, §IV.7), in the
@@ -159,16 +159,10 @@ impl<const N: usize> Rodas4<N> {
     /// when it is reached. If the event indicator turns negative inside the
     /// step, the step is cut back to the located crossing.
     pub fn step<S: OdeSystem<N>>(&mut self, system: &S, t_limit: f64) -> Result<StepEnd, SolverError> {
-        let f0 = system.rhs(self.t, &self.y);
-        let (jacobian, dfdt) = system.jacobian(self.t, &self.y);
+        let (f0, jacobian, dfdt) = system.rhs_and_jacobian(self.t, &self.y);
         self.stats.rhs_evaluations += 1;
         self.stats.jacobian_evaluations += 1;
-        if !f0
-            .iter()
-            .chain(jacobian.iter())
-            .chain(dfdt.iter())
-            .all(|v| v.is_finite())
-        {
+        if !f0.iter().chain(jacobian.iter()).chain(dfdt.iter()).all(|v| v.is_finite()) {
             return Err(SolverError::NonFiniteState { t: self.t });
         }
         let nominal = system.nominal();
@@ -188,9 +182,9 @@ impl<const N: usize> Rodas4<N> {
             let attempt = self.attempt(system, &f0, &jacobian, &dfdt, h, &nominal)?;
             let err = attempt.err;
             if err <= 1.0 {
-                let mut factor = (err.powf(0.25) / SAFETY).clamp(1.0 / MAX_FACTOR, 1.0 / MIN_FACTOR);
+                let mut factor = (err.sqrt().sqrt() / SAFETY).clamp(1.0 / MAX_FACTOR, 1.0 / MIN_FACTOR);
                 if self.h_previous > 0.0 && self.err_previous > 0.0 {
-                    let predictive = (self.h_previous / h * (err * err / self.err_previous).powf(0.25) / SAFETY)
+                    let predictive = (self.h_previous / h * (err * err / self.err_previous).sqrt().sqrt() / SAFETY)
                         .clamp(1.0 / MAX_FACTOR, 1.0 / MIN_FACTOR);
                     factor = factor.max(predictive);
                 }
@@ -208,13 +202,10 @@ impl<const N: usize> Rodas4<N> {
             }
             self.stats.rejected_steps += 1;
             rejected = true;
-            let factor = (err.powf(0.25) / SAFETY).clamp(1.0, 1.0 / MIN_FACTOR);
+            let factor = (err.sqrt().sqrt() / SAFETY).clamp(1.0, 1.0 / MIN_FACTOR);
             self.h_next = if err.is_finite() { h / factor } else { h * MIN_FACTOR };
             if self.h_next < h_min {
-                return Err(SolverError::StepSizeUnderflow {
-                    t: self.t,
-                    h: self.h_next,
-                });
+                return Err(SolverError::StepSizeUnderflow { t: self.t, h: self.h_next });
             }
         }
     }
@@ -236,40 +227,12 @@ impl<const N: usize> Rodas4<N> {
             self.dense = Some(attempt.dense);
             return Ok(StepEnd::Step);
         }
-        // Locate the crossing on the dense output (Illinois), then redo the
-        // step to it so the state there is integrated, not interpolated.
-        let indicator = |t: f64| system.event_indicator(&interpolate_in(&attempt.dense, t));
-        let (mut a, mut b) = (self.t, t_end);
-        let (mut ga, mut gb) = (system.event_indicator(&self.y), system.event_indicator(&attempt.y));
-        let mut side = 0;
-        for _ in 0..100 {
-            if b - a <= 4.0 * f64::EPSILON * b.abs().max(1.0) {
-                break;
-            }
-            let c = if ga > 0.0 && gb < 0.0 {
-                (a * gb - b * ga) / (gb - ga)
-            } else {
-                0.5 * (a + b)
-            };
-            let c = if c > a && c < b { c } else { 0.5 * (a + b) };
-            let gc = indicator(c);
-            if gc < 0.0 {
-                b = c;
-                gb = gc;
-                if side == -1 {
-                    ga *= 0.5;
-                }
-                side = -1;
-            } else {
-                a = c;
-                ga = gc;
-                if side == 1 {
-                    gb *= 0.5;
-                }
-                side = 1;
-            }
-        }
-        let t_event = b;
+        // Locate the crossing on the dense output, then redo the step to it
+        // so the state there is integrated, not interpolated.
+        let dense = attempt.dense;
+        let (g0, g1) = (system.event_indicator(&self.y), system.event_indicator(&attempt.y));
+        let t_event =
+            super::locate_crossing(|t| system.event_indicator(&interpolate_in(&dense, t)), self.t, t_end, g0, g1);
         self.stats.events += 1;
         let h_event = t_event - self.t;
         if h_event > 16.0 * f64::EPSILON * self.t.abs().max(1.0) {
@@ -321,11 +284,7 @@ impl<const N: usize> Rodas4<N> {
             sum += (k6[i] / scale).powi(2);
         }
         let err = (sum / N as f64).sqrt();
-        let err = if y_new.iter().all(|v| v.is_finite()) {
-            err
-        } else {
-            f64::INFINITY
-        };
+        let err = if y_new.iter().all(|v| v.is_finite()) { err } else { f64::INFINITY };
         Ok(Attempt {
             y: y_new,
             err,
@@ -343,14 +302,6 @@ impl<const N: usize> Rodas4<N> {
 
 fn write_vector<const N: usize>(w: &mut Writer, v: &SVector<f64, N>) {
     w.f64s(v.as_slice());
-}
-
-fn read_vector<const N: usize>(r: &mut Reader, what: &str) -> Result<SVector<f64, N>, DecodeError> {
-    let mut v = SVector::<f64, N>::zeros();
-    for x in v.iter_mut() {
-        *x = r.finite(what)?;
-    }
-    Ok(v)
 }
 
 impl Stats {
@@ -421,16 +372,7 @@ impl<const N: usize> Rodas4<N> {
         } else {
             None
         };
-        Ok(Rodas4 {
-            t,
-            y,
-            rtol,
-            h_next,
-            h_previous,
-            err_previous,
-            dense,
-            stats: Stats::decode(r)?,
-        })
+        Ok(Rodas4 { t, y, rtol, h_next, h_previous, err_previous, dense, stats: Stats::decode(r)? })
     }
 }
 
@@ -453,8 +395,13 @@ mod tests {
         fn rhs(&self, t: f64, y: &SVector<f64, 2>) -> SVector<f64, 2> {
             Vector2::new(-1000.0 * (y[0] - t.cos()) - t.sin(), -y[1] + t.cos())
         }
-        fn jacobian(&self, t: f64, _y: &SVector<f64, 2>) -> (SMatrix<f64, 2, 2>, SVector<f64, 2>) {
+        fn rhs_and_jacobian(
+            &self,
+            t: f64,
+            y: &SVector<f64, 2>,
+        ) -> (SVector<f64, 2>, SMatrix<f64, 2, 2>, SVector<f64, 2>) {
             (
+                self.rhs(t, y),
                 SMatrix::<f64, 2, 2>::new(-1000.0, 0.0, 0.0, -1.0),
                 Vector2::new(-1000.0 * t.sin() - t.cos(), -t.sin()),
             )

@@ -20,10 +20,7 @@ impl log::Log for Capture {
         true
     }
     fn log(&self, record: &log::Record) {
-        LINES
-            .lock()
-            .unwrap()
-            .push((record.target().to_string(), record.args().to_string()));
+        LINES.lock().unwrap().push((record.target().to_string(), record.args().to_string()));
     }
     fn flush(&self) {}
 }
@@ -32,13 +29,7 @@ static CAPTURE: Capture = Capture;
 
 /// Log messages of one instance so far.
 pub fn log_of(name: &str) -> Vec<String> {
-    LINES
-        .lock()
-        .unwrap()
-        .iter()
-        .filter(|(n, _)| n == name)
-        .map(|(_, m)| m.clone())
-        .collect()
+    LINES.lock().unwrap().iter().filter(|(n, _)| n == name).map(|(_, m)| m.clone()).collect()
 }
 
 /// The library built with this test binary (target/<profile>/).
@@ -79,11 +70,7 @@ pub const ERROR: fmi2Status = fmi2Status_fmi2Error;
 
 /// Value reference of a variable by name.
 pub fn vr(name: &str) -> u32 {
-    shell_conveyor::variables::VARIABLES
-        .iter()
-        .find(|v| v.name == name)
-        .unwrap_or_else(|| panic!("{name}"))
-        .vr
+    shell_conveyor::variables::VARIABLES.iter().find(|v| v.name == name).unwrap_or_else(|| panic!("{name}")).vr
 }
 
 /// One instance of the FMU behind the C API.
@@ -113,13 +100,7 @@ impl Slave {
                 0,
             )
         };
-        (!c.is_null()).then(|| Slave {
-            c,
-            name: name.into(),
-            lib,
-            callbacks,
-            time: 0.0,
-        })
+        (!c.is_null()).then(|| Slave { c, name: name.into(), lib, callbacks, time: 0.0 })
     }
 
     pub fn new(name: &str) -> Slave {
@@ -168,10 +149,7 @@ impl Slave {
     pub fn reals(&self, vrs: &[u32]) -> Vec<f64> {
         let mut values = vec![f64::NAN; vrs.len()];
         // SAFETY: arrays of equal length.
-        let status = unsafe {
-            self.lib
-                .fmi2GetReal(self.c, vrs.as_ptr(), vrs.len(), values.as_mut_ptr())
-        };
+        let status = unsafe { self.lib.fmi2GetReal(self.c, vrs.as_ptr(), vrs.len(), values.as_mut_ptr()) };
         assert_eq!(status, OK, "{vrs:?}");
         values
     }
@@ -218,11 +196,7 @@ impl Slave {
         unsafe {
             assert_eq!(self.lib.fmi2SerializedFMUstateSize(self.c, state, &mut size), OK);
             let mut bytes = vec![0u8; size];
-            assert_eq!(
-                self.lib
-                    .fmi2SerializeFMUstate(self.c, state, bytes.as_mut_ptr().cast(), size),
-                OK
-            );
+            assert_eq!(self.lib.fmi2SerializeFMUstate(self.c, state, bytes.as_mut_ptr().cast(), size), OK);
             bytes
         }
     }
@@ -230,10 +204,8 @@ impl Slave {
     pub fn deserialize(&self, bytes: &[u8]) -> (fmi2Status, fmi2FMUstate) {
         let mut state: fmi2FMUstate = std::ptr::null_mut();
         // SAFETY: live instance, buffer of the stated size, valid out pointer.
-        let status = unsafe {
-            self.lib
-                .fmi2DeSerializeFMUstate(self.c, bytes.as_ptr().cast(), bytes.len(), &mut state)
-        };
+        let status =
+            unsafe { self.lib.fmi2DeSerializeFMUstate(self.c, bytes.as_ptr().cast(), bytes.len(), &mut state) };
         (status, state)
     }
 
@@ -261,19 +233,8 @@ pub fn c_str(pointer: *const std::ffi::c_char) -> String {
 
 /// The main outputs, by value reference.
 pub fn main_outputs() -> Vec<u32> {
-    [
-        "x_conv",
-        "v_conv",
-        "a_conv",
-        "omega1",
-        "p1",
-        "p2",
-        "M_M",
-        "Q1",
-        "M_TORZ",
-        "valve_opening",
-    ]
-    .iter()
-    .map(|n| vr(n))
-    .collect()
+    ["x_conv", "v_conv", "a_conv", "omega1", "p1", "p2", "M_M", "Q1", "M_TORZ", "valve_opening"]
+        .iter()
+        .map(|n| vr(n))
+        .collect()
 }

@@ -1,0 +1,173 @@
+//! Benchmark through the C API, in-process: the paper's scenario (4 s, full
+//! conveyor, dirty guides) for both models. Prints a Markdown report.
+//! Run with `bash scripts/bench.sh` (it builds the library first).
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use fmi_sys::fmi2::*;
+use nalgebra::SVector;
+use shell_conveyor::model::one_dof::OneDof;
+use shell_conveyor::model::two_dof::TwoDof;
+use shell_conveyor::model::{Dof, Params, Plant};
+use shell_conveyor::simulation::Simulation;
+use shell_conveyor::solver::{OdeSystem, Stats};
+use shell_conveyor::variables::{start_params, GUID, VARIABLES};
+
+const T_END: f64 = 4.0;
+const REPEATS: usize = 15;
+
+fn full_dirty() -> Params {
+    let (mut p, _) = start_params();
+    p.m_conveyor = 591.0;
+    p.f_n = 5886.0;
+    p.f = 4250.0 / 5886.0;
+    p
+}
+
+fn vr(name: &str) -> u32 {
+    VARIABLES.iter().find(|v| v.name == name).unwrap().vr
+}
+
+fn median(mut samples: Vec<f64>) -> f64 {
+    samples.sort_by(f64::total_cmp);
+    samples[samples.len() / 2]
+}
+
+struct Library(Fmi2Binding);
+
+impl Library {
+    /// Seconds for one run of the scenario with communication step h.
+    fn run(&self, dof: i32, h: f64, read_outputs: bool) -> f64 {
+        let lib = &self.0;
+        let callbacks = fmi2CallbackFunctions {
+            logger: Some(fmi_sys::fmi2::logger::callback_logger_handler),
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: std::ptr::null_mut(),
+        };
+        let guid = std::ffi::CString::new(GUID).unwrap();
+        let p = full_dirty();
+        let reals = [(vr("m_conveyor"), p.m_conveyor), (vr("F_N"), p.f_n), (vr("f"), p.f)];
+        let outputs = [vr("x_conv"), vr("v_conv"), vr("omega1"), vr("p1"), vr("p2"), vr("M_M")];
+        let mut values = [0.0; 6];
+        let steps = (T_END / h).round() as usize;
+        // SAFETY: a live instance with valid arguments throughout, freed at the end.
+        unsafe {
+            let c = lib.fmi2Instantiate(
+                c"bench".as_ptr(),
+                fmi2Type_fmi2CoSimulation,
+                guid.as_ptr(),
+                std::ptr::null(),
+                &callbacks,
+                0,
+                0,
+            );
+            assert!(!c.is_null());
+            lib.fmi2SetupExperiment(c, 1, 1e-6, 0.0, 1, T_END);
+            lib.fmi2EnterInitializationMode(c);
+            for (r, v) in reals {
+                lib.fmi2SetReal(c, &r, 1, &v);
+            }
+            lib.fmi2SetInteger(c, &vr("dof"), 1, &dof);
+            lib.fmi2ExitInitializationMode(c);
+            let start = Instant::now();
+            let mut t = 0.0;
+            for _ in 0..steps {
+                assert_eq!(lib.fmi2DoStep(c, t, h, 1), fmi2Status_fmi2OK);
+                t += h;
+                if read_outputs {
+                    lib.fmi2GetReal(c, outputs.as_ptr(), outputs.len(), values.as_mut_ptr());
+                }
+            }
+            let elapsed = start.elapsed().as_secs_f64();
+            black_box(values);
+            lib.fmi2FreeInstance(c);
+            elapsed
+        }
+    }
+
+    fn median_run(&self, dof: i32, h: f64, read_outputs: bool) -> f64 {
+        median((0..REPEATS).map(|_| self.run(dof, h, read_outputs)).collect())
+    }
+}
+
+/// Integrator work for the scenario (the same code the library runs).
+fn work(dof: Dof) -> Stats {
+    let mut simulation = Simulation::new(Plant::new(full_dirty(), dof).unwrap(), 0.0, 1e-6, 1.0);
+    simulation.advance_to(T_END, &mut |_| {}).unwrap();
+    simulation.stats()
+}
+
+/// Nanoseconds per right-hand side, over states of the scenario.
+fn rhs_cost<const N: usize, S: OdeSystem<N>>(system: &S, states: &[(f64, SVector<f64, N>)]) -> f64 {
+    let rounds = 200;
+    let start = Instant::now();
+    for _ in 0..rounds {
+        for (t, y) in states {
+            black_box(system.rhs(black_box(*t), black_box(y)));
+        }
+    }
+    start.elapsed().as_secs_f64() * 1e9 / (rounds * states.len()) as f64
+}
+
+fn rhs_nanoseconds(dof: Dof) -> f64 {
+    let plant = Plant::new(full_dirty(), dof).unwrap();
+    let valve = shell_conveyor::model::hydraulics::Valve { t0: 0.0, u0: 1.0, command: 1.0 };
+    let mode = plant.mode_in_zone(0, valve);
+    let samples = 1000;
+    let costs: Vec<f64> = (0..9)
+        .map(|_| match dof {
+            Dof::One => {
+                let states: Vec<_> = (0..samples)
+                    .map(|i| {
+                        let s = i as f64 / samples as f64;
+                        (s * 3.0, SVector::<f64, 4>::new(300.0 * s, 100.0, 2.2e6, 1.1e6))
+                    })
+                    .collect();
+                rhs_cost(&OneDof { plant, mode }, &states)
+            }
+            Dof::Two => {
+                let states: Vec<_> = (0..samples)
+                    .map(|i| {
+                        let s = i as f64 / samples as f64;
+                        (s * 3.0, SVector::<f64, 6>::new(300.0 * s, 100.0, 1e-4, 60.0, 2.2e6, 1.1e6))
+                    })
+                    .collect();
+                rhs_cost(&TwoDof { plant, mode }, &states)
+            }
+        })
+        .collect();
+    median(costs)
+}
+
+fn main() {
+    let path = std::env::current_exe().unwrap().parent().unwrap().parent().unwrap().join("libshell_conveyor.so");
+    // SAFETY: our own library.
+    let library = Library(unsafe { Fmi2Binding::new(&path) }.expect("build the library first: cargo build --release"));
+    println!("| quantity | dof 1 | dof 2 |");
+    println!("|---|---|---|");
+    let row = |name: &str, f: &dyn Fn(i32) -> String| println!("| {name} | {} | {} |", f(1), f(2));
+    let dof_of = |d: i32| if d == 1 { Dof::One } else { Dof::Two };
+    row("4 s, h = 1e-3, doStep only [ms]", &|d| format!("{:.3}", library.median_run(d, 1e-3, false) * 1e3));
+    row("4 s, h = 1e-3, doStep + 6 outputs [ms]", &|d| format!("{:.3}", library.median_run(d, 1e-3, true) * 1e3));
+    row("4 s, h = 1e-4, doStep only [ms]", &|d| format!("{:.3}", library.median_run(d, 1e-4, false) * 1e3));
+    row("one doStep at h = 1e-4 [µs]", &|d| format!("{:.3}", library.median_run(d, 1e-4, false) / 4e4 * 1e6));
+    row("one doStep at h = 1e-5 [µs]", &|d| format!("{:.3}", library.median_run(d, 1e-5, false) / 4e5 * 1e6));
+    let per_second = |n: u64| format!("{:.0}", n as f64 / T_END);
+    row("RHS evaluations / s", &|d| per_second(work(dof_of(d)).rhs_evaluations));
+    row("Jacobian evaluations / s", &|d| per_second(work(dof_of(d)).jacobian_evaluations));
+    row("LU factorizations / s", &|d| per_second(work(dof_of(d)).lu_factorizations));
+    row("accepted steps / s", &|d| per_second(work(dof_of(d)).accepted_steps));
+    row("rejected steps / s", &|d| per_second(work(dof_of(d)).rejected_steps));
+    row("one RHS evaluation [ns]", &|d| format!("{:.1}", rhs_nanoseconds(dof_of(d))));
+    row("floor = RHS evaluations × cost [ms]", &|d| {
+        let floor = work(dof_of(d)).rhs_evaluations as f64 * rhs_nanoseconds(dof_of(d)) * 1e-9;
+        format!("{:.3}", floor * 1e3)
+    });
+    row("measured (h = 1e-3) / floor", &|d| {
+        let floor = work(dof_of(d)).rhs_evaluations as f64 * rhs_nanoseconds(dof_of(d)) * 1e-9;
+        format!("{:.2}", library.median_run(d, 1e-3, false) / floor)
+    });
+}

@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Benchmark through the C API (in-process) and through fmpy; prints Markdown.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh >&2
+cargo build --release --locked -q -p shell_conveyor
+bash scripts/build_fmu.sh >&2
+echo "Machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')"
+echo
+cargo bench --locked -q --bench doStep 2>/dev/null
+echo
+.venv/bin/python - <<'PY'
+import time
+from fmpy import simulate_fmu, read_model_description, extract
+fmu = "dist/ShellConveyor.fmu"
+md = read_model_description(fmu)
+unzipped = extract(fmu)
+case = {"m_conveyor": 591, "F_N": 5886, "f": 4250 / 5886}
+print("| fmpy simulate_fmu, 4 s, h = 1e-3 | total [ms] | of which in the FMU (C API, doStep) |")
+print("|---|---|---|")
+for dof in (1, 2):
+    samples = []
+    for _ in range(5):
+        start = time.perf_counter()
+        simulate_fmu(unzipped, model_description=md, stop_time=4, output_interval=1e-3,
+                     start_values=dict(case, dof=dof))
+        samples.append(time.perf_counter() - start)
+    print(f"| dof {dof} | {sorted(samples)[2] * 1e3:.0f} | see the table above |")
+PY

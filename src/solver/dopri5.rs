@@ -1,0 +1,353 @@
+use nalgebra::SVector;
+
+use super::{locate_crossing, OdeSystem, SolverError, Stats, StepEnd};
+use crate::codec::{DecodeError, Reader, Writer};
+
+// Dormand–Prince 5(4) with Shampine's dense output of order 4 (Hairer,
+// Nørsett & Wanner, Solving ODEs I, §II.5–6).
+const C2: f64 = 1.0 / 5.0;
+const C3: f64 = 3.0 / 10.0;
+const C4: f64 = 4.0 / 5.0;
+const C5: f64 = 8.0 / 9.0;
+const A21: f64 = 1.0 / 5.0;
+const A31: f64 = 3.0 / 40.0;
+const A32: f64 = 9.0 / 40.0;
+const A41: f64 = 44.0 / 45.0;
+const A42: f64 = -56.0 / 15.0;
+const A43: f64 = 32.0 / 9.0;
+const A51: f64 = 19372.0 / 6561.0;
+const A52: f64 = -25360.0 / 2187.0;
+const A53: f64 = 64448.0 / 6561.0;
+const A54: f64 = -212.0 / 729.0;
+const A61: f64 = 9017.0 / 3168.0;
+const A62: f64 = -355.0 / 33.0;
+const A63: f64 = 46732.0 / 5247.0;
+const A64: f64 = 49.0 / 176.0;
+const A65: f64 = -5103.0 / 18656.0;
+const A71: f64 = 35.0 / 384.0;
+const A73: f64 = 500.0 / 1113.0;
+const A74: f64 = 125.0 / 192.0;
+const A75: f64 = -2187.0 / 6784.0;
+const A76: f64 = 11.0 / 84.0;
+const E1: f64 = 71.0 / 57600.0;
+const E3: f64 = -71.0 / 16695.0;
+const E4: f64 = 71.0 / 1920.0;
+const E5: f64 = -17253.0 / 339200.0;
+const E6: f64 = 22.0 / 525.0;
+const E7: f64 = -1.0 / 40.0;
+const D1: f64 = -12715105075.0 / 11282082432.0;
+const D3: f64 = 87487479700.0 / 32700410799.0;
+const D4: f64 = -10690763975.0 / 1880347072.0;
+const D5: f64 = 701980252875.0 / 199316789632.0;
+const D6: f64 = -1453857185.0 / 822651844.0;
+const D7: f64 = 69997945.0 / 29380423.0;
+
+const SAFETY: f64 = 0.9;
+/// Exponents of the PI step-size controller (Hairer's DOPRI5, beta = 0.04).
+const BETA: f64 = 0.04;
+const EXPONENT: f64 = 0.2 - BETA * 0.75;
+const MIN_FACTOR: f64 = 0.2;
+const MAX_FACTOR: f64 = 10.0;
+const MAX_STEP: f64 = 0.05;
+const FIRST_STEP: f64 = 1e-6;
+/// The local error is held to this share of the requested tolerance: the
+/// order-4 dense output, which the outputs between steps come from, needs
+/// the margin to stay within the tolerance at every communication point.
+const TOLERANCE_SHARE: f64 = 0.3;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Dense<const N: usize> {
+    t0: f64,
+    h: f64,
+    r: [SVector<f64, N>; 5],
+}
+
+impl<const N: usize> Dense<N> {
+    fn at(&self, t: f64) -> SVector<f64, N> {
+        let s = (t - self.t0) / self.h;
+        let s1 = 1.0 - s;
+        let r = &self.r;
+        r[0] + (r[1] + (r[2] + (r[3] + r[4] * s1) * s) * s1) * s
+    }
+}
+
+/// Explicit Dormand–Prince integrator for non-stiff systems; the derivative
+/// at the current point is kept (first same as last) until the system changes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Dopri5<const N: usize> {
+    t: f64,
+    y: SVector<f64, N>,
+    rtol: f64,
+    h_next: f64,
+    err_previous: f64,
+    derivative: Option<SVector<f64, N>>,
+    dense: Option<Dense<N>>,
+    pub stats: Stats,
+}
+
+struct Attempt<const N: usize> {
+    y: SVector<f64, N>,
+    derivative: SVector<f64, N>,
+    err: f64,
+    dense: Dense<N>,
+}
+
+impl<const N: usize> Dopri5<N> {
+    pub fn new(t: f64, y: SVector<f64, N>, rtol: f64) -> Self {
+        Dopri5 {
+            t,
+            y,
+            rtol,
+            h_next: FIRST_STEP,
+            err_previous: 1e-4,
+            derivative: None,
+            dense: None,
+            stats: Stats::default(),
+        }
+    }
+
+    pub fn t(&self) -> f64 {
+        self.t
+    }
+
+    pub fn y(&self) -> &SVector<f64, N> {
+        &self.y
+    }
+
+    pub fn t_previous(&self) -> f64 {
+        self.dense.map_or(self.t, |d| d.t0)
+    }
+
+    pub fn restart(&mut self, t: f64, y: SVector<f64, N>) {
+        self.t = t;
+        self.y = y;
+        self.dense = None;
+        self.derivative = None;
+    }
+
+    pub fn jump(&mut self, y: SVector<f64, N>) {
+        self.y = y;
+        self.derivative = None;
+    }
+
+    pub fn interpolate(&self, t: f64) -> SVector<f64, N> {
+        match self.dense {
+            Some(d) if t != self.t => d.at(t),
+            _ => self.y,
+        }
+    }
+
+    pub fn step<S: OdeSystem<N>>(&mut self, system: &S, t_limit: f64) -> Result<StepEnd, SolverError> {
+        let k1 = match self.derivative {
+            Some(k1) => k1,
+            None => {
+                self.stats.rhs_evaluations += 1;
+                system.rhs(self.t, &self.y)
+            }
+        };
+        if !k1.iter().all(|v| v.is_finite()) {
+            return Err(SolverError::NonFiniteState { t: self.t });
+        }
+        let nominal = system.nominal();
+        let mut rejected = false;
+        loop {
+            let remaining = t_limit - self.t;
+            let h_min = 16.0 * f64::EPSILON * self.t.abs().max(1.0);
+            let mut h = self.h_next.min(MAX_STEP);
+            let lands = h >= remaining * (1.0 - 1e-9) || remaining - h < h_min;
+            if lands {
+                h = remaining;
+            }
+            if h < h_min && !lands {
+                return Err(SolverError::StepSizeUnderflow { t: self.t, h });
+            }
+            let attempt = self.attempt(system, &k1, h, &nominal);
+            let err = attempt.err;
+            let growth = err.powf(EXPONENT);
+            if err <= 1.0 {
+                let factor = (growth / self.err_previous.powf(BETA) / SAFETY).clamp(1.0 / MAX_FACTOR, 1.0 / MIN_FACTOR);
+                let mut h_new = h / factor;
+                if rejected {
+                    h_new = h_new.min(h);
+                }
+                self.h_next = if lands { h_new.max(self.h_next) } else { h_new };
+                self.err_previous = err.max(1e-4);
+                self.stats.accepted_steps += 1;
+                let t_end = if lands { t_limit } else { self.t + h };
+                return Ok(self.accept(system, attempt, t_end, &k1, &nominal));
+            }
+            self.stats.rejected_steps += 1;
+            rejected = true;
+            self.h_next = if err.is_finite() { h / (growth / SAFETY).min(1.0 / MIN_FACTOR) } else { h * MIN_FACTOR };
+            if self.h_next < h_min {
+                return Err(SolverError::StepSizeUnderflow { t: self.t, h: self.h_next });
+            }
+        }
+    }
+
+    fn accept<S: OdeSystem<N>>(
+        &mut self,
+        system: &S,
+        attempt: Attempt<N>,
+        t_end: f64,
+        k1: &SVector<f64, N>,
+        nominal: &SVector<f64, N>,
+    ) -> StepEnd {
+        let (g0, g1) = (system.event_indicator(&self.y), system.event_indicator(&attempt.y));
+        if g1 >= 0.0 {
+            self.t = t_end;
+            self.y = attempt.y;
+            self.derivative = Some(attempt.derivative);
+            self.dense = Some(attempt.dense);
+            return StepEnd::Step;
+        }
+        let dense = attempt.dense;
+        let t_event = locate_crossing(|t| system.event_indicator(&dense.at(t)), self.t, t_end, g0, g1);
+        self.stats.events += 1;
+        let h_event = t_event - self.t;
+        if h_event > 16.0 * f64::EPSILON * self.t.abs().max(1.0) {
+            let redone = self.attempt(system, k1, h_event, nominal);
+            self.y = redone.y;
+            self.dense = Some(redone.dense);
+        }
+        self.derivative = None;
+        self.t = t_event;
+        StepEnd::Event
+    }
+
+    fn attempt<S: OdeSystem<N>>(
+        &mut self,
+        system: &S,
+        k1: &SVector<f64, N>,
+        h: f64,
+        nominal: &SVector<f64, N>,
+    ) -> Attempt<N> {
+        let (t, y) = (self.t, self.y);
+        self.stats.rhs_evaluations += 6;
+        let k2 = system.rhs(t + C2 * h, &(y + k1 * (h * A21)));
+        let k3 = system.rhs(t + C3 * h, &(y + (k1 * A31 + k2 * A32) * h));
+        let k4 = system.rhs(t + C4 * h, &(y + (k1 * A41 + k2 * A42 + k3 * A43) * h));
+        let k5 = system.rhs(t + C5 * h, &(y + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * h));
+        let k6 = system.rhs(t + h, &(y + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * h));
+        let y_new = y + (k1 * A71 + k3 * A73 + k4 * A74 + k5 * A75 + k6 * A76) * h;
+        let k7 = system.rhs(t + h, &y_new);
+        let error = (k1 * E1 + k3 * E3 + k4 * E4 + k5 * E5 + k6 * E6 + k7 * E7) * h;
+        let mut sum = 0.0;
+        for i in 0..N {
+            let scale = self.rtol * TOLERANCE_SHARE * (nominal[i] + y[i].abs().max(y_new[i].abs()));
+            sum += (error[i] / scale).powi(2);
+        }
+        let err = (sum / N as f64).sqrt();
+        let finite = y_new.iter().chain(k7.iter()).all(|v| v.is_finite());
+        let difference = y_new - y;
+        let spline = k1 * h - difference;
+        Attempt {
+            y: y_new,
+            derivative: k7,
+            err: if finite { err } else { f64::INFINITY },
+            dense: Dense {
+                t0: t,
+                h,
+                r: [
+                    y,
+                    difference,
+                    spline,
+                    difference - k7 * h - spline,
+                    (k1 * D1 + k3 * D3 + k4 * D4 + k5 * D5 + k6 * D6 + k7 * D7) * h,
+                ],
+            },
+        }
+    }
+
+    /// Writes the whole integrator state, lookahead included.
+    pub fn encode(&self, w: &mut Writer) {
+        w.f64s(&[self.t, self.rtol, self.h_next, self.err_previous]);
+        w.f64s(self.y.as_slice());
+        w.bool(self.derivative.is_some());
+        if let Some(derivative) = &self.derivative {
+            w.f64s(derivative.as_slice());
+        }
+        w.bool(self.dense.is_some());
+        if let Some(d) = &self.dense {
+            w.f64s(&[d.t0, d.h]);
+            for r in &d.r {
+                w.f64s(r.as_slice());
+            }
+        }
+        self.stats.encode(w);
+    }
+
+    pub fn decode(r: &mut Reader) -> Result<Self, DecodeError> {
+        let t = r.finite("integrator time")?;
+        let rtol = r.finite("tolerance")?;
+        let h_next = r.finite("step size")?;
+        let err_previous = r.finite("previous error")?;
+        if !(rtol > 0.0 && rtol < 1.0 && h_next > 0.0 && err_previous > 0.0) {
+            return Err("the integrator settings are out of range".into());
+        }
+        let y = super::read_vector(r, "state")?;
+        let derivative = if r.bool()? { Some(super::read_vector(r, "derivative")?) } else { None };
+        let dense = if r.bool()? {
+            let t0 = r.finite("step start")?;
+            let h = r.finite("step size")?;
+            if !(h > 0.0 && t0 < t) {
+                return Err("the last step is inconsistent".into());
+            }
+            let mut coefficients = [SVector::zeros(); 5];
+            for c in coefficients.iter_mut() {
+                *c = super::read_vector(r, "dense output")?;
+            }
+            Some(Dense { t0, h, r: coefficients })
+        } else {
+            None
+        };
+        Ok(Dopri5 { t, y, rtol, h_next, err_previous, derivative, dense, stats: Stats::decode(r)? })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{SMatrix, Vector2};
+
+    /// Harmonic oscillator y'' = -y with y(0) = 1; event where y[0] = 0.5.
+    struct Oscillator;
+
+    impl OdeSystem<2> for Oscillator {
+        fn rhs(&self, _t: f64, y: &SVector<f64, 2>) -> SVector<f64, 2> {
+            Vector2::new(y[1], -y[0])
+        }
+        fn rhs_and_jacobian(
+            &self,
+            t: f64,
+            y: &SVector<f64, 2>,
+        ) -> (SVector<f64, 2>, SMatrix<f64, 2, 2>, SVector<f64, 2>) {
+            (self.rhs(t, y), SMatrix::<f64, 2, 2>::new(0.0, 1.0, -1.0, 0.0), SVector::zeros())
+        }
+        fn event_indicator(&self, y: &SVector<f64, 2>) -> f64 {
+            y[0] - 0.5
+        }
+        fn nominal(&self) -> SVector<f64, 2> {
+            Vector2::new(1.0, 1.0)
+        }
+    }
+
+    #[test]
+    fn accurate_steps_dense_output_and_events() {
+        let mut solver = Dopri5::new(0.0, Vector2::new(1.0, 0.0), 1e-9);
+        let mut worst: f64 = 0.0;
+        loop {
+            let end = solver.step(&Oscillator, 10.0).unwrap();
+            let (a, b) = (solver.t_previous(), solver.t());
+            for i in 1..4 {
+                let t = a + (b - a) * f64::from(i) / 4.0;
+                worst = worst.max((solver.interpolate(t)[0] - t.cos()).abs());
+            }
+            if end == StepEnd::Event {
+                break;
+            }
+        }
+        assert!(worst < 1e-8, "dense output error {worst}");
+        assert!((solver.t() - std::f64::consts::FRAC_PI_3).abs() < 1e-9, "event at {}", solver.t());
+    }
+}
