@@ -187,6 +187,9 @@ pub struct Instance {
     logging_on: bool,
     categories: [bool; LOG_CATEGORIES.len()],
     state: Snapshot,
+    /// Outputs at the current time, computed by the first getter after a
+    /// change (importers read Reals, Integers and Booleans separately).
+    cached_outputs: Option<Outputs>,
 }
 
 impl std::fmt::Debug for Instance {
@@ -219,6 +222,7 @@ impl Instance {
             logging_on,
             categories: [true; LOG_CATEGORIES.len()],
             state: fresh_state(),
+            cached_outputs: None,
         }
     }
 
@@ -306,6 +310,7 @@ impl Instance {
 
     pub fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> CallResult<()> {
         let call = Call::SetupExperiment;
+        self.cached_outputs = None;
         self.check(call)?;
         if let Some(tol) = tolerance {
             if !(tol.is_finite() && tol > 0.0 && tol < 1.0) {
@@ -340,6 +345,7 @@ impl Instance {
     pub fn exit_initialization_mode(&mut self) -> CallResult<()> {
         let call = Call::ExitInitializationMode;
         self.check(call)?;
+        self.cached_outputs = None;
         let plant = match self.plant() {
             Ok(plant) => plant,
             Err(reason) => return Err(self.fail(call, &format!("invalid parameters: {reason}"))),
@@ -360,6 +366,7 @@ impl Instance {
     pub fn reset(&mut self) -> CallResult<()> {
         self.check(Call::Reset)?;
         self.state = fresh_state();
+        self.cached_outputs = None;
         Ok(())
     }
 
@@ -414,8 +421,11 @@ impl Instance {
             let var = self.lookup(call, *vr, kind)?;
             let slot = slot(var);
             if matches!(slot, Slot::RealOutput(_) | Slot::Engaged | Slot::Passes) && outputs.is_none() {
-                match self.outputs() {
-                    Ok(o) => outputs = Some(o),
+                match self.cached_outputs.map_or_else(|| self.outputs(), Ok) {
+                    Ok(o) => {
+                        outputs = Some(o);
+                        self.cached_outputs = Some(o);
+                    }
                     Err(reason) => {
                         return Err(self.fail(call, &format!("cannot compute {}: {reason}", Self::describe(var))))
                     }
@@ -470,6 +480,7 @@ impl Instance {
     pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> CallResult<Status> {
         let call = Call::SetReal;
         self.check(call)?;
+        self.cached_outputs = None;
         let mut status = Status::Ok;
         for (&vr, &value) in vrs.iter().zip(values) {
             let var = self.lookup(call, vr, Kind::Real)?;
@@ -510,6 +521,7 @@ impl Instance {
     pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> CallResult<()> {
         let call = Call::SetInteger;
         self.check(call)?;
+        self.cached_outputs = None;
         for (&vr, &value) in vrs.iter().zip(values) {
             let var = self.lookup(call, vr, Kind::Integer)?;
             self.settable(call, var)?;
@@ -548,6 +560,7 @@ impl Instance {
     pub fn do_step(&mut self, current: f64, step: f64) -> CallResult<()> {
         let call = Call::DoStep;
         self.check(call)?;
+        self.cached_outputs = None;
         let Some(simulation) = self.state.simulation.as_ref() else {
             return Err(self.fail(call, "no simulation (internal state error)"));
         };
@@ -640,6 +653,7 @@ impl Instance {
     pub fn set_state(&mut self, snapshot: &Snapshot) -> CallResult<()> {
         self.check(Call::SetFmuState)?;
         self.state = *snapshot;
+        self.cached_outputs = None;
         Ok(())
     }
 

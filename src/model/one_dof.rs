@@ -83,12 +83,11 @@ impl OneDof {
         let terms = self.terms(t, y);
         let omega = y[OMEGA];
         let kin = terms.kin;
+        let angles = plant.cross.angles(self.mode.zone, y[PHI]);
         // Angular acceleration of the conveyor side in motor coordinates.
         let conveyor_acceleration = kin.i3 * terms.domega + plant.params.i13 * kin.di3 * omega * omega;
-        let _ = terms.flows;
         Outputs {
-            x_conv: plant.i_const / plant.params.i13
-                * (plant.cross.angles(self.mode.zone, y[PHI]).beta - plant.cross.beta_at_zero()),
+            x_conv: plant.i_const / plant.params.i13 * (angles.beta - plant.cross.beta_at_zero()),
             v_conv: terms.v,
             a_conv: plant.i_const * conveyor_acceleration,
             i_m: terms.i_m,
@@ -96,7 +95,7 @@ impl OneDof {
             dir: terms.dir,
             m_z: terms.m_z,
             m_torz: plant.i_m2 * conveyor_acceleration + plant.f_f * plant.i_const * terms.sign,
-            ..plant.common_outputs(&self.mode, t, y[PHI], omega, y[P1], y[P2])
+            ..plant.common_outputs(&self.mode, [y[PHI], omega, y[P1], y[P2]], &kin, &angles, &terms.flows)
         }
     }
 }

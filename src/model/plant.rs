@@ -3,7 +3,7 @@
 //! and the outputs.
 
 use super::hydraulics::{cavitation_inflow, distributor, Flows, Valve};
-use super::maltese_cross::Cross;
+use super::maltese_cross::{Angles, Cross, Ratio};
 use super::{Dof, Params};
 
 /// The drive with its derived constants, validated.
@@ -142,10 +142,15 @@ impl Plant {
     }
 
     /// Outputs that depend only on the hydraulics and the cross.
-    pub fn common_outputs(&self, mode: &Mode, t: f64, phi1: f64, omega1: f64, p1: f64, p2: f64) -> Outputs {
-        let ratio = self.cross.ratio(mode.zone, phi1);
-        let angles = self.cross.angles(mode.zone, phi1);
-        let flows = self.flows(mode, t, p1, p2);
+    pub fn common_outputs(
+        &self,
+        mode: &Mode,
+        state: [f64; 4],
+        ratio: &Ratio,
+        angles: &Angles,
+        flows: &Flows,
+    ) -> Outputs {
+        let [phi1, omega1, p1, p2] = state;
         let m_m = self.q * (p1 - p2);
         Outputs {
             phi1,

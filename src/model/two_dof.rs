@@ -6,6 +6,7 @@
 
 use nalgebra::{SMatrix, SVector, Vector6};
 
+use super::hydraulics::Flows;
 use super::maltese_cross::Ratio;
 use super::plant::{LineRates, Mode, Outputs, Plant};
 use crate::solver::OdeSystem;
@@ -36,6 +37,7 @@ struct Terms {
     dpsi_dot: f64,
     dtwist_rate: f64,
     lines: LineRates,
+    flows: Flows,
 }
 
 impl TwoDof {
@@ -67,6 +69,7 @@ impl TwoDof {
             dpsi_dot,
             dtwist_rate,
             lines: plant.line_rates(&flows, omega, p1, p2),
+            flows,
         }
     }
 
@@ -85,8 +88,8 @@ impl TwoDof {
     pub fn outputs(&self, t: f64, y: &SVector<f64, 6>) -> Outputs {
         let plant = &self.plant;
         let terms = self.terms(t, y);
-        let beta = plant.cross.angles(self.mode.zone, y[PHI]).beta;
-        let cross_side = (beta - plant.cross.beta_at_zero()) / plant.params.i13;
+        let angles = plant.cross.angles(self.mode.zone, y[PHI]);
+        let cross_side = (angles.beta - plant.cross.beta_at_zero()) / plant.params.i13;
         Outputs {
             x_conv: plant.i_const * (cross_side - y[TWIST]),
             v_conv: plant.i_const * (terms.kin.i3 * y[OMEGA] - y[TWIST_RATE]),
@@ -96,7 +99,7 @@ impl TwoDof {
             dir: terms.dir,
             m_z: terms.m_z,
             m_torz: terms.m_torz,
-            ..plant.common_outputs(&self.mode, t, y[PHI], y[OMEGA], y[P1], y[P2])
+            ..plant.common_outputs(&self.mode, [y[PHI], y[OMEGA], y[P1], y[P2]], &terms.kin, &angles, &terms.flows)
         }
     }
 }
