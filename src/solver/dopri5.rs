@@ -1,6 +1,6 @@
 use nalgebra::SVector;
 
-use super::{locate_crossing, OdeSystem, SolverError, Stats, StepEnd};
+use super::{locate_crossing, Integrator, OdeSystem, SolverError, Stats, StepEnd};
 use crate::codec::{DecodeError, Reader, Writer};
 
 // Dormand–Prince 5(4) with Shampine's dense output of order 4 (Hairer,
@@ -92,8 +92,8 @@ struct Attempt<const N: usize> {
     dense: Dense<N>,
 }
 
-impl<const N: usize> Dopri5<N> {
-    pub fn new(t: f64, y: SVector<f64, N>, rtol: f64) -> Self {
+impl<const N: usize> Integrator<N> for Dopri5<N> {
+    fn new(t: f64, y: SVector<f64, N>, rtol: f64) -> Self {
         Dopri5 {
             t,
             y,
@@ -106,38 +106,38 @@ impl<const N: usize> Dopri5<N> {
         }
     }
 
-    pub fn t(&self) -> f64 {
+    fn t(&self) -> f64 {
         self.t
     }
 
-    pub fn y(&self) -> &SVector<f64, N> {
+    fn y(&self) -> &SVector<f64, N> {
         &self.y
     }
 
-    pub fn t_previous(&self) -> f64 {
+    fn t_previous(&self) -> f64 {
         self.dense.map_or(self.t, |d| d.t0)
     }
 
-    pub fn restart(&mut self, t: f64, y: SVector<f64, N>) {
+    fn restart(&mut self, t: f64, y: SVector<f64, N>) {
         self.t = t;
         self.y = y;
         self.dense = None;
         self.derivative = None;
     }
 
-    pub fn jump(&mut self, y: SVector<f64, N>) {
+    fn jump(&mut self, y: SVector<f64, N>) {
         self.y = y;
         self.derivative = None;
     }
 
-    pub fn interpolate(&self, t: f64) -> SVector<f64, N> {
+    fn interpolate(&self, t: f64) -> SVector<f64, N> {
         match self.dense {
             Some(d) if t != self.t => d.at(t),
             _ => self.y,
         }
     }
 
-    pub fn step<S: OdeSystem<N>>(&mut self, system: &S, t_limit: f64) -> Result<StepEnd, SolverError> {
+    fn step<S: OdeSystem<N>>(&mut self, system: &S, t_limit: f64) -> Result<StepEnd, SolverError> {
         let k1 = match self.derivative {
             Some(k1) => k1,
             None => {
@@ -151,16 +151,7 @@ impl<const N: usize> Dopri5<N> {
         let nominal = system.nominal();
         let mut rejected = false;
         loop {
-            let remaining = t_limit - self.t;
-            let h_min = 16.0 * f64::EPSILON * self.t.abs().max(1.0);
-            let mut h = self.h_next.min(MAX_STEP);
-            let lands = h >= remaining * (1.0 - 1e-9) || remaining - h < h_min;
-            if lands {
-                h = remaining;
-            }
-            if h < h_min && !lands {
-                return Err(SolverError::StepSizeUnderflow { t: self.t, h });
-            }
+            let (h, lands) = super::plan_step(self.t, t_limit, self.h_next, MAX_STEP)?;
             let attempt = self.attempt(system, &k1, h, &nominal);
             let err = attempt.err;
             let growth = err.powf(EXPONENT);
@@ -179,12 +170,63 @@ impl<const N: usize> Dopri5<N> {
             self.stats.rejected_steps += 1;
             rejected = true;
             self.h_next = if err.is_finite() { h / (growth / SAFETY).min(1.0 / MIN_FACTOR) } else { h * MIN_FACTOR };
-            if self.h_next < h_min {
+            if self.h_next < super::min_step(self.t) {
                 return Err(SolverError::StepSizeUnderflow { t: self.t, h: self.h_next });
             }
         }
     }
 
+    /// Writes the whole integrator state, lookahead included.
+    fn encode(&self, w: &mut Writer) {
+        w.f64s(&[self.t, self.rtol, self.h_next, self.err_previous]);
+        w.f64s(self.y.as_slice());
+        w.bool(self.derivative.is_some());
+        if let Some(derivative) = &self.derivative {
+            w.f64s(derivative.as_slice());
+        }
+        w.bool(self.dense.is_some());
+        if let Some(d) = &self.dense {
+            w.f64s(&[d.t0, d.h]);
+            for r in &d.r {
+                w.f64s(r.as_slice());
+            }
+        }
+        self.stats.encode(w);
+    }
+
+    fn decode(r: &mut Reader) -> Result<Self, DecodeError> {
+        let t = r.finite("integrator time")?;
+        let rtol = r.finite("tolerance")?;
+        let h_next = r.finite("step size")?;
+        let err_previous = r.finite("previous error")?;
+        if !(rtol > 0.0 && rtol < 1.0 && h_next > 0.0 && err_previous > 0.0) {
+            return Err("the integrator settings are out of range".into());
+        }
+        let y = super::read_vector(r, "state")?;
+        let derivative = if r.bool()? { Some(super::read_vector(r, "derivative")?) } else { None };
+        let dense = if r.bool()? {
+            let t0 = r.finite("step start")?;
+            let h = r.finite("step size")?;
+            if !(h > 0.0 && t0 < t) {
+                return Err("the last step is inconsistent".into());
+            }
+            let mut coefficients = [SVector::zeros(); 5];
+            for c in coefficients.iter_mut() {
+                *c = super::read_vector(r, "dense output")?;
+            }
+            Some(Dense { t0, h, r: coefficients })
+        } else {
+            None
+        };
+        Ok(Dopri5 { t, y, rtol, h_next, err_previous, derivative, dense, stats: Stats::decode(r)? })
+    }
+
+    fn stats(&self) -> Stats {
+        self.stats
+    }
+}
+
+impl<const N: usize> Dopri5<N> {
     fn accept<S: OdeSystem<N>>(
         &mut self,
         system: &S,
@@ -205,7 +247,7 @@ impl<const N: usize> Dopri5<N> {
         let t_event = locate_crossing(|t| system.event_indicator(&dense.at(t)), self.t, t_end, g0, g1);
         self.stats.events += 1;
         let h_event = t_event - self.t;
-        if h_event > 16.0 * f64::EPSILON * self.t.abs().max(1.0) {
+        if h_event > super::min_step(self.t) {
             let redone = self.attempt(system, k1, h_event, nominal);
             self.y = redone.y;
             self.dense = Some(redone.dense);
@@ -257,51 +299,6 @@ impl<const N: usize> Dopri5<N> {
                 ],
             },
         }
-    }
-
-    /// Writes the whole integrator state, lookahead included.
-    pub fn encode(&self, w: &mut Writer) {
-        w.f64s(&[self.t, self.rtol, self.h_next, self.err_previous]);
-        w.f64s(self.y.as_slice());
-        w.bool(self.derivative.is_some());
-        if let Some(derivative) = &self.derivative {
-            w.f64s(derivative.as_slice());
-        }
-        w.bool(self.dense.is_some());
-        if let Some(d) = &self.dense {
-            w.f64s(&[d.t0, d.h]);
-            for r in &d.r {
-                w.f64s(r.as_slice());
-            }
-        }
-        self.stats.encode(w);
-    }
-
-    pub fn decode(r: &mut Reader) -> Result<Self, DecodeError> {
-        let t = r.finite("integrator time")?;
-        let rtol = r.finite("tolerance")?;
-        let h_next = r.finite("step size")?;
-        let err_previous = r.finite("previous error")?;
-        if !(rtol > 0.0 && rtol < 1.0 && h_next > 0.0 && err_previous > 0.0) {
-            return Err("the integrator settings are out of range".into());
-        }
-        let y = super::read_vector(r, "state")?;
-        let derivative = if r.bool()? { Some(super::read_vector(r, "derivative")?) } else { None };
-        let dense = if r.bool()? {
-            let t0 = r.finite("step start")?;
-            let h = r.finite("step size")?;
-            if !(h > 0.0 && t0 < t) {
-                return Err("the last step is inconsistent".into());
-            }
-            let mut coefficients = [SVector::zeros(); 5];
-            for c in coefficients.iter_mut() {
-                *c = super::read_vector(r, "dense output")?;
-            }
-            Some(Dense { t0, h, r: coefficients })
-        } else {
-            None
-        };
-        Ok(Dopri5 { t, y, rtol, h_next, err_previous, derivative, dense, stats: Stats::decode(r)? })
     }
 }
 

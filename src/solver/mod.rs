@@ -54,47 +54,25 @@ pub trait Integrator<const N: usize>: Copy + std::fmt::Debug {
     fn decode(r: &mut Reader) -> Result<Self, DecodeError>;
 }
 
-macro_rules! integrator_impl {
-    ($integrator:ident) => {
-        impl<const N: usize> Integrator<N> for $integrator<N> {
-            fn new(t: f64, y: SVector<f64, N>, rtol: f64) -> Self {
-                $integrator::new(t, y, rtol)
-            }
-            fn t(&self) -> f64 {
-                $integrator::t(self)
-            }
-            fn y(&self) -> &SVector<f64, N> {
-                $integrator::y(self)
-            }
-            fn t_previous(&self) -> f64 {
-                $integrator::t_previous(self)
-            }
-            fn restart(&mut self, t: f64, y: SVector<f64, N>) {
-                $integrator::restart(self, t, y)
-            }
-            fn jump(&mut self, y: SVector<f64, N>) {
-                $integrator::jump(self, y)
-            }
-            fn interpolate(&self, t: f64) -> SVector<f64, N> {
-                $integrator::interpolate(self, t)
-            }
-            fn step<S: OdeSystem<N>>(&mut self, system: &S, t_limit: f64) -> Result<StepEnd, SolverError> {
-                $integrator::step(self, system, t_limit)
-            }
-            fn stats(&self) -> Stats {
-                self.stats
-            }
-            fn encode(&self, w: &mut crate::codec::Writer) {
-                $integrator::encode(self, w)
-            }
-            fn decode(r: &mut Reader) -> Result<Self, DecodeError> {
-                $integrator::decode(r)
-            }
-        }
-    };
+/// Smallest step the time resolution allows at t.
+fn min_step(t: f64) -> f64 {
+    16.0 * f64::EPSILON * t.abs().max(1.0)
 }
-integrator_impl!(Rodas4);
-integrator_impl!(Dopri5);
+
+/// The size of the next attempt from (t, proposal): at most `max_step`,
+/// cut to land exactly on `t_limit`, never leaving a sliver before it.
+/// Returns the size and whether the step lands on the limit.
+fn plan_step(t: f64, t_limit: f64, proposal: f64, max_step: f64) -> Result<(f64, bool), SolverError> {
+    let remaining = t_limit - t;
+    let h = proposal.min(max_step);
+    if h >= remaining * (1.0 - 1e-9) || remaining - h < min_step(t) {
+        return Ok((remaining, true));
+    }
+    if h < min_step(t) {
+        return Err(SolverError::StepSizeUnderflow { t, h });
+    }
+    Ok((h, false))
+}
 
 /// Why the integrator could not go on.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -1,7 +1,7 @@
 use nalgebra::SVector;
 
 use super::lu::Lu;
-use super::{read_vector, OdeSystem, SolverError, Stats};
+use super::{read_vector, Integrator, OdeSystem, SolverError, Stats};
 use crate::codec::{DecodeError, Reader, Writer};
 
 // Coefficients of RODAS4 (Hairer & Wanner, Solving ODEs II, §IV.7), in the
@@ -100,8 +100,8 @@ struct Attempt<const N: usize> {
     dense: Dense<N>,
 }
 
-impl<const N: usize> Rodas4<N> {
-    pub fn new(t: f64, y: SVector<f64, N>, rtol: f64) -> Self {
+impl<const N: usize> Integrator<N> for Rodas4<N> {
+    fn new(t: f64, y: SVector<f64, N>, rtol: f64) -> Self {
         Rodas4 {
             t,
             y,
@@ -114,22 +114,22 @@ impl<const N: usize> Rodas4<N> {
         }
     }
 
-    pub fn t(&self) -> f64 {
+    fn t(&self) -> f64 {
         self.t
     }
 
-    pub fn y(&self) -> &SVector<f64, N> {
+    fn y(&self) -> &SVector<f64, N> {
         &self.y
     }
 
     /// Start of the last accepted step (the current time if there is none).
-    pub fn t_previous(&self) -> f64 {
+    fn t_previous(&self) -> f64 {
         self.dense.map_or(self.t, |d| d.t0)
     }
 
     /// Continues from (t, y), forgetting the last step (after an input change
     /// or an event). Keeps the step-size proposal.
-    pub fn restart(&mut self, t: f64, y: SVector<f64, N>) {
+    fn restart(&mut self, t: f64, y: SVector<f64, N>) {
         self.t = t;
         self.y = y;
         self.dense = None;
@@ -138,13 +138,13 @@ impl<const N: usize> Rodas4<N> {
 
     /// Replaces the current state (an event's reset), keeping the last step
     /// for interpolation before it.
-    pub fn jump(&mut self, y: SVector<f64, N>) {
+    fn jump(&mut self, y: SVector<f64, N>) {
         self.y = y;
         self.h_previous = 0.0;
     }
 
     /// State at time t inside the last accepted step (or at its end).
-    pub fn interpolate(&self, t: f64) -> SVector<f64, N> {
+    fn interpolate(&self, t: f64) -> SVector<f64, N> {
         match self.dense {
             Some(d) if t != self.t => {
                 let s = (t - d.t0) / d.h;
@@ -158,7 +158,7 @@ impl<const N: usize> Rodas4<N> {
     /// Takes one accepted step, not beyond `t_limit`, landing on it exactly
     /// when it is reached. If the event indicator turns negative inside the
     /// step, the step is cut back to the located crossing.
-    pub fn step<S: OdeSystem<N>>(&mut self, system: &S, t_limit: f64) -> Result<StepEnd, SolverError> {
+    fn step<S: OdeSystem<N>>(&mut self, system: &S, t_limit: f64) -> Result<StepEnd, SolverError> {
         let (f0, jacobian, dfdt) = system.rhs_and_jacobian(self.t, &self.y);
         self.stats.rhs_evaluations += 1;
         self.stats.jacobian_evaluations += 1;
@@ -168,17 +168,7 @@ impl<const N: usize> Rodas4<N> {
         let nominal = system.nominal();
         let mut rejected = false;
         loop {
-            let remaining = t_limit - self.t;
-            let h_min = 16.0 * f64::EPSILON * self.t.abs().max(1.0);
-            let mut h = self.h_next.min(MAX_STEP);
-            // Land exactly on the limit, and never leave a sliver before it.
-            let lands = h >= remaining * (1.0 - 1e-9) || remaining - h < h_min;
-            if lands {
-                h = remaining;
-            }
-            if h < h_min && !lands {
-                return Err(SolverError::StepSizeUnderflow { t: self.t, h });
-            }
+            let (h, lands) = super::plan_step(self.t, t_limit, self.h_next, MAX_STEP)?;
             let attempt = self.attempt(system, &f0, &jacobian, &dfdt, h, &nominal)?;
             let err = attempt.err;
             if err <= 1.0 {
@@ -204,12 +194,62 @@ impl<const N: usize> Rodas4<N> {
             rejected = true;
             let factor = (err.sqrt().sqrt() / SAFETY).clamp(1.0, 1.0 / MIN_FACTOR);
             self.h_next = if err.is_finite() { h / factor } else { h * MIN_FACTOR };
-            if self.h_next < h_min {
+            if self.h_next < super::min_step(self.t) {
                 return Err(SolverError::StepSizeUnderflow { t: self.t, h: self.h_next });
             }
         }
     }
 
+    fn stats(&self) -> Stats {
+        self.stats
+    }
+
+    /// Writes the whole integrator state, lookahead included.
+    fn encode(&self, w: &mut Writer) {
+        w.f64s(&[self.t, self.rtol, self.h_next, self.h_previous, self.err_previous]);
+        write_vector(w, &self.y);
+        w.bool(self.dense.is_some());
+        if let Some(d) = &self.dense {
+            w.f64s(&[d.t0, d.h]);
+            for v in [&d.y0, &d.y1, &d.c3, &d.c4] {
+                write_vector(w, v);
+            }
+        }
+        self.stats.encode(w);
+    }
+
+    fn decode(r: &mut Reader) -> Result<Self, DecodeError> {
+        let t = r.finite("integrator time")?;
+        let rtol = r.finite("tolerance")?;
+        let h_next = r.finite("step size")?;
+        let h_previous = r.finite("previous step size")?;
+        let err_previous = r.finite("previous error")?;
+        if !(rtol > 0.0 && rtol < 1.0 && h_next > 0.0 && h_previous >= 0.0 && err_previous >= 0.0) {
+            return Err("the integrator settings are out of range".into());
+        }
+        let y = read_vector(r, "state")?;
+        let dense = if r.bool()? {
+            let t0 = r.finite("step start")?;
+            let h = r.finite("step size")?;
+            if !(h > 0.0 && t0 < t) {
+                return Err("the last step is inconsistent".into());
+            }
+            Some(Dense {
+                t0,
+                h,
+                y0: read_vector(r, "state")?,
+                y1: read_vector(r, "state")?,
+                c3: read_vector(r, "dense output")?,
+                c4: read_vector(r, "dense output")?,
+            })
+        } else {
+            None
+        };
+        Ok(Rodas4 { t, y, rtol, h_next, h_previous, err_previous, dense, stats: Stats::decode(r)? })
+    }
+}
+
+impl<const N: usize> Rodas4<N> {
     #[allow(clippy::too_many_arguments)]
     fn accept<S: OdeSystem<N>>(
         &mut self,
@@ -235,7 +275,7 @@ impl<const N: usize> Rodas4<N> {
             super::locate_crossing(|t| system.event_indicator(&interpolate_in(&dense, t)), self.t, t_end, g0, g1);
         self.stats.events += 1;
         let h_event = t_event - self.t;
-        if h_event > 16.0 * f64::EPSILON * self.t.abs().max(1.0) {
+        if h_event > super::min_step(self.t) {
             let redone = self.attempt(system, f0, jacobian, dfdt, h_event, nominal)?;
             self.y = redone.y;
             self.dense = Some(redone.dense);
@@ -327,52 +367,6 @@ impl Stats {
             rejected_steps: r.u64()?,
             events: r.u64()?,
         })
-    }
-}
-
-impl<const N: usize> Rodas4<N> {
-    /// Writes the whole integrator state, lookahead included.
-    pub fn encode(&self, w: &mut Writer) {
-        w.f64s(&[self.t, self.rtol, self.h_next, self.h_previous, self.err_previous]);
-        write_vector(w, &self.y);
-        w.bool(self.dense.is_some());
-        if let Some(d) = &self.dense {
-            w.f64s(&[d.t0, d.h]);
-            for v in [&d.y0, &d.y1, &d.c3, &d.c4] {
-                write_vector(w, v);
-            }
-        }
-        self.stats.encode(w);
-    }
-
-    pub fn decode(r: &mut Reader) -> Result<Self, DecodeError> {
-        let t = r.finite("integrator time")?;
-        let rtol = r.finite("tolerance")?;
-        let h_next = r.finite("step size")?;
-        let h_previous = r.finite("previous step size")?;
-        let err_previous = r.finite("previous error")?;
-        if !(rtol > 0.0 && rtol < 1.0 && h_next > 0.0 && h_previous >= 0.0 && err_previous >= 0.0) {
-            return Err("the integrator settings are out of range".into());
-        }
-        let y = read_vector(r, "state")?;
-        let dense = if r.bool()? {
-            let t0 = r.finite("step start")?;
-            let h = r.finite("step size")?;
-            if !(h > 0.0 && t0 < t) {
-                return Err("the last step is inconsistent".into());
-            }
-            Some(Dense {
-                t0,
-                h,
-                y0: read_vector(r, "state")?,
-                y1: read_vector(r, "state")?,
-                c3: read_vector(r, "dense output")?,
-                c4: read_vector(r, "dense output")?,
-            })
-        } else {
-            None
-        };
-        Ok(Rodas4 { t, y, rtol, h_next, h_previous, err_previous, dense, stats: Stats::decode(r)? })
     }
 }
 
