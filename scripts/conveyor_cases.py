@@ -1,7 +1,7 @@
 """Shared helpers for running the ShellConveyor FMU through fmpy.
 
 Used by scripts/run_paper.py and by the pytest suite in tests/python: the load
-cases of MODEL.md §5, running one case, writing and reading result CSVs, and
+cases of model documentation §5, running one case, writing and reading result CSVs, and
 the characteristic values of a run (pass end, pressure peak, ...).
 """
 
@@ -25,7 +25,7 @@ OUTPUT_INTERVAL = 1e-3
 VALVE_COMMAND = 1.0
 DOFS = (1, 2)
 
-# MODEL.md §5. Inputs of the study, not results: only F_f = f*F_N and the
+# model documentation §5. Inputs of the study, not results: only F_f = f*F_N and the
 # conveyor mass enter the model; f is given as F_f/F_N so F_f is exact.
 LOAD_CASES = {
     "empty_clean": {"m_conveyor": 147.75, "F_N": 1471.5, "f": 100.0 / 1471.5},
@@ -129,7 +129,7 @@ def _parse_start(variable):
     return variable.start
 
 
-# --- geometry from the parameters (MODEL.md §1) ------------------------------
+# --- geometry from the parameters (model documentation §2.1) ------------------------------
 
 def x_step(params: dict) -> float:
     """Conveyor travel per roller pass: (i_const/i13)*2*pi/n, i_const = i13*i_out*r10."""

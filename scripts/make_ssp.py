@@ -26,7 +26,7 @@ alternatives is several SSD files at the root of the archive, with
 SystemStructure.ssd as the default variant.
 
 The .ssv files under scripts/ssp/ are the source of the load cases (values
-of MODEL.md §5); this script only checks that they parse, copies them, and
+of model documentation §5); this script only checks that they parse, copies them, and
 writes the SSDs. Connector types and units come from the FMU's
 modelDescription.xml, so the SSDs cannot drift from the FMU.
 
@@ -55,7 +55,7 @@ NS = {
 for _prefix, _uri in NS.items():
     ET.register_namespace(_prefix, _uri)
 
-# Load cases in the order of MODEL.md §5; the first is the default variant.
+# Load cases in the order of model documentation §5; the first is the default variant.
 CASES = ("empty_clean", "empty_dirty", "full_clean", "full_dirty")
 DEFAULT_CASE = CASES[0]
 
@@ -114,7 +114,7 @@ def build_ssd(case: str, variables: dict, units: dict, md: ET.Element) -> bytes:
     root = ET.Element(q("ssd", "SystemStructureDescription"), {
         "version": "1.0",
         "name": case,
-        "description": f"ShellConveyor FMU with load case {case} (MODEL.md §5)"
+        "description": f"ShellConveyor FMU with load case {case} (model documentation §5)"
                        + (" - default variant" if case == DEFAULT_CASE else ""),
         "generationTool": "shell_conveyor scripts/make_ssp.py",
     })

@@ -2,7 +2,7 @@
 """Run the paper's scenario on the ShellConveyor FMU and draw the paper's figures.
 
 Valve command 1 from t = 0, 0..4 s, output (= communication) interval 1 ms,
-the four load cases of MODEL.md §5 and both models (dof = 1, 2): 8 runs.
+the four load cases of model documentation §5 and both models (dof = 1, 2): 8 runs.
 
 Writes into the output directory
   dof<1|2>_<case>.csv   all outputs of the FMU, one column each, header line

@@ -31,7 +31,7 @@ Usage:
 Writes <out>/valve_controller_dof<d>_<case>.csv (one row per communication
 point) and .png (x_conv, omega1, p1 and p2, valve_opening vs time) and
 prints a summary: switching times, rest positions, final displacement, and
-the behaviour after each close that MODEL.md §3.1 describes (swing-back,
+the behaviour after each close that model documentation §8.3 describes (swing-back,
 outlet pressure peak, net motor angle, creep).
 """
 
@@ -53,7 +53,7 @@ from fmpy.fmi2 import (FMU2Slave, defaultCallbacks, fmi2CallbackFunctions,
                        fmi2CallbackLoggerTYPE)
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import conveyor_cases as cc  # noqa: E402  (load-case table, MODEL.md §5)
+import conveyor_cases as cc  # noqa: E402  (load-case table, model documentation §5)
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_FMU = REPO_ROOT / "dist" / "ShellConveyor.fmu"
@@ -531,7 +531,7 @@ def main(argv=None) -> int:
     ap.add_argument("--passes", type=int, default=3, help="number of passes (default 3)")
     ap.add_argument("--pause", type=float, default=2.0, help="loading pause, valve closed [s] (default 2)")
     ap.add_argument("--load-case", default="empty_clean", choices=cc.CASE_NAMES,
-                    help="load case of MODEL.md §5 (default empty_clean)")
+                    help="load case of model documentation §5 (default empty_clean)")
     ap.add_argument("--tolerance", type=float, default=None,
                     help="FMU tolerance for setupExperiment (default: the FMU's DefaultExperiment)")
     ap.add_argument("--out", default=str(REPO_ROOT / "out"), help="output directory (default out/)")

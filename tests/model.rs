@@ -116,7 +116,7 @@ fn paper_claims_hold_for_the_empty_and_the_full_dirty_conveyor() {
         (out.last().unwrap().1.p1, max_p1, t_max, pass_end, min_omega, mid)
     };
     let (p1_end, max_p1, t_max, pass_end, _, mid_empty) = stats(empty_clean());
-    // MODEL.md §6, measured on two independent implementations.
+    // model documentation §8.2, measured on two independent implementations.
     assert!((p1_end / 1e6 - 2.00463).abs() < 2e-4, "{p1_end}");
     assert!((max_p1 / 1e6 - 2.6385).abs() < 5e-4 && (t_max - 0.0705).abs() < 1e-3, "{max_p1} at {t_max}");
     assert!((pass_end - 3.2912).abs() < 2e-4, "{pass_end}");
@@ -224,7 +224,7 @@ fn closing_after_the_pass_stops_the_conveyor_at_one_pitch() {
             assert!(!o.engaged && o.passes == 1);
         }
         let o = simulation.outputs();
-        // MODEL.md §3.1: one swing back to about -14 rad/s, outlet peak near
+        // model documentation §8.3: one swing back to about -14 rad/s, outlet peak near
         // 2.1 MPa, about 4 rad net, then a slow creep; the cross holds.
         assert!((o.x_conv - params.x_step()).abs() < 1e-9);
         assert!((-20.0..-8.0).contains(&min_omega), "{dof:?}: swing back to {min_omega}");

@@ -1,4 +1,4 @@
-//! Hydraulic circuit (paper eqs. 13–18) and the distributor spool of MODEL.md §3.1.
+//! Hydraulic circuit (paper eqs. 13–18) and the distributor spool (model documentation §2.5).
 
 use super::Params;
 

@@ -11,7 +11,7 @@ pub enum Dof {
     Two,
 }
 
-/// The parameters of MODEL.md §5 in SI units; names follow its symbols.
+/// The parameters of model documentation §5 in SI units; names follow its symbols.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
     pub v_g: f64,

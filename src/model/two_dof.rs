@@ -1,4 +1,4 @@
-//! Flexible shaft behind the cross (paper eqs. 22–23 with MODEL.md §4's
+//! Flexible shaft behind the cross (paper eqs. 22–23 with the model documentation's (§2.6)
 //! corrections): state (phi1, omega1, twist, twist_rate, p1, p2). The twist
 //! δ = s(phi1) − ψ and its rate σ = i3·ω1 − ψ̇ are integrated directly: they
 //! are tiny differences of large angles and speeds, and the shaft torque

@@ -3,7 +3,7 @@
 The controller opens the valve, closes it at the located end of each roller
 pass (rollback with getFMUstate/setFMUstate and bisection), waits a loading
 pause and reopens. These tests check what the conveyor and the FMU must do
-under that control (MODEL.md §3.1) and that the master's results do not
+under that control (model documentation §8.3) and that the master's results do not
 depend on its communication grid.
 
 Runs (per dof, all empty_clean):
@@ -260,13 +260,13 @@ def test_restep_after_restore_is_bit_identical(fmu, dof):
         s.stop()
 
 
-# --- MODEL.md §3.1: closing right after a pass ------------------------------------
+# --- model documentation §8.3: closing right after a pass ------------------------------------
 
 @pytest.mark.parametrize("dof", DOFS)
 def test_behaviour_after_closing(runs, dof):
     """One swing-back (min omega1 in -20..-8 rad/s), p2 peak 1.5..2.7 MPa, one pitch.
 
-    MODEL.md §3.1 expects about -14 rad/s, 2.1 MPa, ~4 rad net motor angle
+    model documentation §8.3 expects about -14 rad/s, 2.1 MPa, ~4 rad net motor angle
     and a creep of ~-2e-3 rad/s; the robust parts are asserted here, the
     rest is printed by the controller's summary.
     """

@@ -1,9 +1,9 @@
 """The ShellConveyor FMU as an importing tool sees it: fmpy.
 
 Checks the FMU's metadata, the paper's scenario for the four load cases and
-both models against MODEL.md §6, independence of the communication step and
+both models against model documentation §8.2, independence of the communication step and
 the flow and torque balances in the dwell. Reference numbers quoted from
-MODEL.md are marked as such; everything else is computed from parameters.
+the model documentation are marked as such; everything else is computed from parameters.
 """
 
 import math
@@ -71,7 +71,7 @@ def test_variables_documented_and_units_declared(fmu_path):
 def test_one_pitch_per_pass(paper_runs, dof, case):
     result, params = paper_runs[(dof, case)]
     expected = cc.x_step(params)  # from i13, i_out, r10, n_slots
-    assert abs(expected - 0.1885) < 1e-4, "parameters differ from MODEL.md §5"
+    assert abs(expected - 0.1885) < 1e-4, "parameters differ from model documentation §5"
     x_end = result["x_conv"][-1]
     assert abs(x_end - expected) <= 1e-6, f"x_conv(4 s) = {x_end:.9f} m, x_step = {expected:.9f} m"
 
@@ -94,13 +94,13 @@ def test_velocity_rises_from_zero_and_returns(paper_runs, dof, case):
     assert np.min(v) > -1e-4, f"conveyor moves backwards: min v_conv = {np.min(v):.3g} m/s"
 
 
-# --- MODEL.md §6 claims ------------------------------------------------------------
+# --- model documentation §8.2 claims ------------------------------------------------------------
 
 @pytest.mark.parametrize("dof", cc.DOFS)
 def test_empty_clean_matches_reference(paper_runs, dof):
     result, params = paper_runs[(dof, "empty_clean")]
     s = cc.summarize(result, params)
-    # MODEL.md §6, measured on two independent implementations at rtol 1e-8.
+    # model documentation §8.2, measured on two independent implementations at rtol 1e-8.
     assert s["p1_end_Pa"] == pytest.approx(2.00463e6, rel=5e-3), "p1 at 4 s"
     assert s["p1_max_Pa"] == pytest.approx(2.6385e6, rel=1e-3), "max p1 (start overshoot)"
     assert s["t_p1_max_s"] == pytest.approx(0.0705, abs=1e-3), "time of max p1"
@@ -112,7 +112,7 @@ def test_empty_clean_matches_reference(paper_runs, dof):
 def test_full_dirty_matches_reference(paper_runs, dof):
     result, params = paper_runs[(dof, "full_dirty")]
     s = cc.summarize(result, params)
-    # MODEL.md §6. The mid-pass maximum is broad with the 15 Hz supply ripple on
+    # model documentation §8.2. The mid-pass maximum is broad with the 15 Hz supply ripple on
     # top, so its time is only defined to a fraction of the ripple period (67 ms).
     assert s["p1_max_Pa"] == pytest.approx(2.6693e6, rel=1e-3), "max p1 (mid-pass)"
     assert s["t_p1_max_s"] == pytest.approx(1.829, abs=0.01), "time of max p1"
@@ -127,7 +127,7 @@ def test_heavier_loads_raise_mid_pass_pressure(paper_runs, dof):
     assert all(np.diff(values) > 0), (
         "p1 at mid-pass does not rise with the load: "
         + ", ".join(f"{c} {p_mid[c] / 1e6:.4f} MPa" for c in CASES_BY_LOAD))
-    # MODEL.md §6: full, dirty ~ 2.67 MPa at mid-pass.
+    # model documentation §8.2: full, dirty ~ 2.67 MPa at mid-pass.
     assert p_mid["full_dirty"] == pytest.approx(2.67e6, rel=5e-3)
 
 
@@ -158,7 +158,7 @@ def test_two_dof_settles_to_one_dof(paper_runs, case):
     r1, params = paper_runs[(1, case)]
     r2, _ = paper_runs[(2, case)]
     assert np.allclose(r1["time"], r2["time"])
-    # MODEL.md §4: with Table I's shaft the models differ by ~1e-5 relative
+    # model documentation §3: with Table I's shaft the models differ by ~1e-5 relative
     # (1.9e-4 in v); allow 10x (5x for v).
     limits = {"x_conv": 1e-4, "omega1": 1e-4, "p1": 1e-4, "p2": 1e-4, "Q1": 1e-4, "M_M": 1e-4,
               "v_conv": 1e-3}

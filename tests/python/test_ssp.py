@@ -31,7 +31,7 @@ NS = {"ssd": SSD_NS, "ssc": SSC_NS, "ssv": SSV_NS}
 
 SSV_DIR = REPO_ROOT / "scripts" / "ssp"
 CASES = ("empty_clean", "empty_dirty", "full_clean", "full_dirty")
-# MODEL.md §5: F_f = f*F_N of each case [N]
+# model documentation §5: F_f = f*F_N of each case [N]
 FRICTION = {"empty_clean": 100.0, "empty_dirty": 1063.0, "full_clean": 400.0, "full_dirty": 4250.0}
 FMU_IN_SSP = "resources/ShellConveyor.fmu"
 
@@ -113,7 +113,7 @@ def test_ssv_file(case, fmu_md):
         assert base_units(ssv_units[unit]) == clean(units[unit])
     assert params["m_conveyor"][0] > 0 and params["F_N"][0] > 0 and params["f"][0] > 0
 
-    # The values of MODEL.md §5 (the table conveyor_cases.py holds as well).
+    # The values of model documentation §5 (the table conveyor_cases.py holds as well).
     for name, value in cc.LOAD_CASES[case].items():
         assert params[name][0] == value, (name, params[name][0], value)
     assert params["f"][0] * params["F_N"][0] == pytest.approx(FRICTION[case], rel=1e-13)
