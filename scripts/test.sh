@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Runs every test: formatting and lints, the Rust model and C-API tests, the
-# C-API lifecycle under valgrind, and the fmpy tests against the packed FMU.
+# C-API lifecycle under valgrind, the fmpy tests against the packed FMU, and
+# the same FMU run by two independent importers (fmi-sim, fmi-rs).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
@@ -28,3 +29,6 @@ echo "== FMU package and fmpy tests"
 bash scripts/build_fmu.sh
 .venv/bin/fmpy validate dist/ShellConveyor.fmu
 .venv/bin/python -m pytest tests/python -q --ignore=tests/python/test_importers.py
+
+echo "== Second importers: fmi-sim and fmi-rs against fmpy"
+bash scripts/importers.sh
