@@ -2,8 +2,9 @@
 
 use nalgebra::{SMatrix, SVector, Vector4};
 
+use super::hydraulics::Flows;
 use super::maltese_cross::Ratio;
-use super::plant::{Mode, Outputs, Plant};
+use super::plant::{LineRates, Mode, Outputs, Plant};
 use crate::solver::OdeSystem;
 
 const PHI: usize = 0;
@@ -21,7 +22,7 @@ pub struct OneDof {
 /// Everything the right-hand side computes on the way, reused by the
 /// Jacobian and the outputs.
 struct Terms {
-    kin: Ratio,
+    ratio: Ratio,
     i_m: f64,
     di_m: f64,
     v: f64,
@@ -31,8 +32,8 @@ struct Terms {
     dir: f64,
     domega: f64,
     dydt: SVector<f64, 4>,
-    lines: super::plant::LineRates,
-    flows: super::hydraulics::Flows,
+    lines: LineRates,
+    flows: Flows,
 }
 
 impl OneDof {
@@ -40,18 +41,18 @@ impl OneDof {
         let plant = &self.plant;
         let p = &plant.params;
         let (phi, omega, p1, p2) = (y[PHI], y[OMEGA], y[P1], y[P2]);
-        let kin = plant.cross.ratio(self.mode.zone, phi);
+        let ratio = plant.cross.ratio(self.mode.zone, phi);
         let flows = plant.flows(&self.mode, t, p1, p2);
-        let i_m = p.i_m1 + kin.i3 * kin.i3 * plant.i_m2;
-        let di_m = 2.0 * plant.i_m2 * kin.i3 * kin.di3 * p.i13;
-        let v = plant.i_const * kin.i3 * omega;
+        let i_m = p.i_m1 + ratio.i3 * ratio.i3 * plant.i_m2;
+        let di_m = 2.0 * plant.i_m2 * ratio.i3 * ratio.di3 * p.i13;
+        let v = plant.i_const * ratio.i3 * omega;
         let (sign, dsign) = plant.friction_sign(v);
-        let m_z = plant.f_f * plant.i_const * kin.i3 * sign;
+        let m_z = plant.f_f * plant.i_const * ratio.i3 * sign;
         let dir = 0.5 * omega * omega * di_m;
         let domega = (plant.q * (p1 - p2) - m_z - p.b_d * omega - dir) / i_m;
         let lines = plant.line_rates(&flows, omega, p1, p2);
         Terms {
-            kin,
+            ratio,
             i_m,
             di_m,
             v,
@@ -82,10 +83,10 @@ impl OneDof {
         let plant = &self.plant;
         let terms = self.terms(t, y);
         let omega = y[OMEGA];
-        let kin = terms.kin;
+        let ratio = terms.ratio;
         let angles = plant.cross.angles(self.mode.zone, y[PHI]);
         // Angular acceleration of the conveyor side in motor coordinates.
-        let conveyor_acceleration = kin.i3 * terms.domega + plant.params.i13 * kin.di3 * omega * omega;
+        let conveyor_acceleration = ratio.i3 * terms.domega + plant.params.i13 * ratio.di3 * omega * omega;
         Outputs {
             x_conv: plant.i_const / plant.params.i13 * (angles.beta - plant.cross.beta_at_zero()),
             v_conv: terms.v,
@@ -95,7 +96,7 @@ impl OneDof {
             dir: terms.dir,
             m_z: terms.m_z,
             m_torz: plant.i_m2 * conveyor_acceleration + plant.f_f * plant.i_const * terms.sign,
-            ..plant.common_outputs(&self.mode, [y[PHI], omega, y[P1], y[P2]], &kin, &angles, &terms.flows)
+            ..plant.common_outputs(&self.mode, [y[PHI], omega, y[P1], y[P2]], &ratio, &angles, &terms.flows)
         }
     }
 }
@@ -110,7 +111,7 @@ impl OdeSystem<4> for OneDof {
         let p = &plant.params;
         let e = self.terms(t, y);
         let omega = y[OMEGA];
-        let (i3, di3, d2i3) = (e.kin.i3, e.kin.di3, e.kin.d2i3);
+        let (i3, di3, d2i3) = (e.ratio.i3, e.ratio.di3, e.ratio.d2i3);
         let friction = plant.f_f * plant.i_const;
         let dm_z_di3 = friction * (e.sign + i3 * e.dsign * plant.i_const * omega);
         let dm_z_dphi = dm_z_di3 * di3 * p.i13;

@@ -26,7 +26,7 @@ pub struct TwoDof {
 }
 
 struct Terms {
-    kin: Ratio,
+    ratio: Ratio,
     i_1: f64,
     di_1: f64,
     m_torz: f64,
@@ -45,20 +45,20 @@ impl TwoDof {
         let plant = &self.plant;
         let p = &plant.params;
         let (phi, omega, twist, twist_rate, p1, p2) = (y[PHI], y[OMEGA], y[TWIST], y[TWIST_RATE], y[P1], y[P2]);
-        let kin = plant.cross.ratio(self.mode.zone, phi);
+        let ratio = plant.cross.ratio(self.mode.zone, phi);
         let flows = plant.flows(&self.mode, t, p1, p2);
-        let i_1 = p.i_m1 + kin.i3 * kin.i3 * p.i_a;
-        let di_1 = 2.0 * p.i_a * kin.i3 * kin.di3 * p.i13;
+        let i_1 = p.i_m1 + ratio.i3 * ratio.i3 * p.i_a;
+        let di_1 = 2.0 * p.i_a * ratio.i3 * ratio.di3 * p.i13;
         let m_torz = p.k_t * twist + p.b_t * twist_rate;
-        let psi_dot = kin.i3 * omega - twist_rate;
+        let psi_dot = ratio.i3 * omega - twist_rate;
         let (sign, dsign) = plant.friction_sign(plant.i_const * psi_dot);
         let m_z = plant.f_f * plant.i_const * sign;
         let dir = 0.5 * omega * omega * di_1;
-        let domega = (plant.q * (p1 - p2) - p.b_d * omega - kin.i3 * m_torz - dir) / i_1;
+        let domega = (plant.q * (p1 - p2) - p.b_d * omega - ratio.i3 * m_torz - dir) / i_1;
         let dpsi_dot = (m_torz - m_z) / plant.i_m2;
-        let dtwist_rate = p.i13 * kin.di3 * omega * omega + kin.i3 * domega - dpsi_dot;
+        let dtwist_rate = p.i13 * ratio.di3 * omega * omega + ratio.i3 * domega - dpsi_dot;
         Terms {
-            kin,
+            ratio,
             i_1,
             di_1,
             m_torz,
@@ -92,14 +92,14 @@ impl TwoDof {
         let cross_side = (angles.beta - plant.cross.beta_at_zero()) / plant.params.i13;
         Outputs {
             x_conv: plant.i_const * (cross_side - y[TWIST]),
-            v_conv: plant.i_const * (terms.kin.i3 * y[OMEGA] - y[TWIST_RATE]),
+            v_conv: plant.i_const * (terms.ratio.i3 * y[OMEGA] - y[TWIST_RATE]),
             a_conv: plant.i_const * terms.dpsi_dot,
             i_m: terms.i_1,
             di_m_dphi1: terms.di_1,
             dir: terms.dir,
             m_z: terms.m_z,
             m_torz: terms.m_torz,
-            ..plant.common_outputs(&self.mode, [y[PHI], y[OMEGA], y[P1], y[P2]], &terms.kin, &angles, &terms.flows)
+            ..plant.common_outputs(&self.mode, [y[PHI], y[OMEGA], y[P1], y[P2]], &terms.ratio, &angles, &terms.flows)
         }
     }
 }
@@ -115,7 +115,7 @@ impl OdeSystem<6> for TwoDof {
         let p = &plant.params;
         let e = self.terms(t, y);
         let omega = y[OMEGA];
-        let (i3, di3, d2i3) = (e.kin.i3, e.kin.di3, e.kin.d2i3);
+        let (i3, di3, d2i3) = (e.ratio.i3, e.ratio.di3, e.ratio.d2i3);
         let ddi_1_dphi = 2.0 * p.i_a * p.i13 * p.i13 * (di3 * di3 + i3 * d2i3);
         let dn_dphi = -di3 * p.i13 * e.m_torz - 0.5 * omega * omega * ddi_1_dphi;
         // Friction torque against the conveyor speed i_const·(i3·ω1 − σ).
