@@ -133,7 +133,7 @@ impl<M: Conveyor<N>, I: Integrator<N>, const N: usize> Run<M, I, N> {
                 on_event(Event::Zone {
                     t,
                     engaged: crate::model::maltese_cross::Cross::is_engaged(zone),
-                    passes: crate::model::maltese_cross::Cross::passes(zone),
+                    passes: self.model.plant().cross.passes(zone),
                 });
             } else if t == t_kink {
                 let valve = mode.valve.at_rest(t_open);

@@ -103,9 +103,11 @@ impl Cross {
         zone.rem_euclid(2) == 0
     }
 
-    /// Roller passes completed when the drive is in this zone.
-    pub fn passes(zone: i64) -> i64 {
-        (zone + 1).div_euclid(2)
+    /// Roller passes completed since phi1 = 0 when the drive is in this zone
+    /// (a start in a dwell counts from there).
+    pub fn passes(&self, zone: i64) -> i64 {
+        let ends_before = |zone: i64| (zone + 1).div_euclid(2);
+        ends_before(zone) - ends_before(self.zone_of(0.0))
     }
 
     /// Transmission ratio in `zone` at phi1 (the zone's formulas, continued
@@ -182,6 +184,21 @@ mod tests {
             assert!(cross.ratio(zone, hi).i3.abs() < 1e-12 && cross.ratio(zone + 1, hi).i3.abs() < 1e-12);
             assert_eq!(cross.zone_bounds(zone + 1).0, hi);
         }
+    }
+
+    #[test]
+    fn passes_count_from_the_start_zone() {
+        let cross = cross();
+        assert_eq!(cross.passes(0), 0);
+        assert_eq!(cross.passes(1), 1);
+        assert_eq!(cross.passes(2), 1);
+        assert_eq!(cross.passes(-1), 0);
+        let mut params = start_params().0;
+        params.alpha0 = 1.5; // in the dwell after roller 0
+        let from_dwell = Cross::new(&params);
+        assert_eq!(from_dwell.zone_of(0.0), 1);
+        assert_eq!(from_dwell.passes(1), 0);
+        assert_eq!(from_dwell.passes(3), 1);
     }
 
     #[test]

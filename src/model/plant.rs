@@ -171,7 +171,7 @@ impl Plant {
             valve_opening: flows.u,
             p_m: m_m * omega1,
             engaged: Cross::is_engaged(mode.zone),
-            passes: Cross::passes(mode.zone),
+            passes: self.cross.passes(mode.zone),
             ..Outputs::default()
         }
     }
