@@ -98,11 +98,13 @@ class ConveyorFMU:
         return params
 
     def simulate(self, case: str, dof: int, output_interval: float = OUTPUT_INTERVAL,
-                 stop_time: float = STOP_TIME, start_values: dict | None = None) -> np.ndarray:
+                 stop_time: float = STOP_TIME, start_values: dict | None = None,
+                 tolerance: float | None = None) -> np.ndarray:
         """Run one load case; returns fmpy's structured array (time + all outputs).
 
         For co-simulation fmpy uses output_interval as the communication step;
-        step_size is passed as well so the intent is explicit.
+        step_size is passed as well so the intent is explicit. `tolerance`
+        (fmi2SetupExperiment) defaults to the FMU's DefaultExperiment.
         """
         values = {"dof": dof, "valve_command": VALVE_COMMAND, **LOAD_CASES[case]}
         if start_values:
@@ -116,6 +118,7 @@ class ConveyorFMU:
             output_interval=output_interval,
             start_values=values,
             output=self.output_names,
+            relative_tolerance=tolerance,
         )
 
 

@@ -93,11 +93,13 @@ def plot_dof1(results: dict, out: Path) -> list[Path]:
     return written
 
 
-def plot_dof2(results: dict, out: Path) -> list[Path]:
+def plot_dof2(results: dict, tight: dict, out: Path) -> list[Path]:
     """Paper Figs. 19-22: 2-DOF (solid) against 1-DOF (dashed), and their difference.
 
     With Table I's shaft the two models differ by ~1e-5 relative, invisible
-    on the top row; the bottom row shows the difference itself.
+    on the top row; the bottom row shows the difference itself, from runs at
+    tolerance 1e-10 so that it is the models' difference and not the
+    integrators' error (~1e-6 at the default tolerance).
     """
     figures = [
         ("fig19_Q1_dof2.png", "Fig. 19 - Input flow", ["Q1"]),
@@ -118,11 +120,12 @@ def plot_dof2(results: dict, out: Path) -> list[Path]:
                 top.plot(r2["time"], scaled(r2, name), lw=1.4, color=style["color"],
                          label=f"2-DOF, {style['label']}")
                 top.plot(r1["time"], scaled(r1, name), lw=0.8, ls="--", color="k")
-                bottom.plot(r2["time"], scaled(r2, name) - scaled(r1, name), lw=1.0,
+                t1, t2 = tight[(1, case)], tight[(2, case)]
+                bottom.plot(t2["time"], scaled(t2, name) - scaled(t1, name), lw=1.0,
                             color=style["color"])
             top.plot([], [], lw=0.8, ls="--", color="k", label="1-DOF (each case)")
             top.set_ylabel(ylabel(name))
-            bottom.set_ylabel(f"2-DOF − 1-DOF [{unit}]")
+            bottom.set_ylabel(f"2-DOF − 1-DOF [{unit}], tolerance 1e-10")
             bottom.set_xlabel("time [s]")
             bottom.set_xlim(0, cc.STOP_TIME)
             for ax in (top, bottom):
@@ -182,9 +185,11 @@ def main(argv=None) -> int:
                 summary = cc.summarize(result, fmu.case_parameters(case, dof))
                 rows.append({"run": name, "dof": dof, "case": case,
                              "F_f_N": cc.friction_force(case), **summary})
+        tight = {(dof, case): fmu.simulate(case, dof, tolerance=1e-10)
+                 for dof in cc.DOFS for case in cc.CASE_NAMES}
     t_sim = time.perf_counter() - t_start
 
-    pngs = plot_dof1(results, out) + plot_dof2(results, out)
+    pngs = plot_dof1(results, out) + plot_dof2(results, tight, out)
     write_summary(rows, out / "summary.csv")
 
     print_table(rows)
