@@ -111,3 +111,33 @@ def test_clamped_valve_command_warns_once(unpacked, capfd):
     assert s.getReal([command]) == [1.0]
     assert capfd.readouterr().out.count("clamped") == 1
     s.freeInstance()
+
+
+def test_log_messages_carry_the_importers_environment_and_the_instance_name(unpacked):
+    from ctypes import byref, c_void_p
+
+    from fmpy.fmi2 import defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+    from fmpy.logging import addLoggerProxy
+
+    seen = []
+
+    def logger(environment, instance_name, status, category, message):
+        seen.append((environment, instance_name.decode(), status, category.decode(), message.decode()))
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+    callbacks.allocateMemory = defaultCallbacks.allocateMemory
+    callbacks.freeMemory = defaultCallbacks.freeMemory
+    callbacks.componentEnvironment = c_void_p(0x5EED)
+    addLoggerProxy(byref(callbacks))
+    s = slave(unpacked, "environment-check")
+    s.instantiate(callbacks=callbacks)
+    s.setupExperiment(tolerance=1e-6)
+    with pytest.raises(FMICallException):
+        s.setReal([vr(unpacked, "V_G")], [math.inf])
+    s.freeInstance()
+    environment, name, status, category, message = seen[-1]
+    assert environment == 0x5EED
+    assert name == "environment-check"
+    assert status == 3 and category == "logStatusError"
+    assert "V_G" in message and "inf" in message
