@@ -226,14 +226,6 @@ impl Instance {
         }
     }
 
-    pub fn name(&self) -> &str {
-        &self.name
-    }
-
-    pub fn phase(&self) -> Phase {
-        self.state.phase
-    }
-
     /// Logs through the importer, if logging of the category is on. Errors
     /// and warnings are always logged: an importer must learn why a call
     /// failed.

@@ -185,7 +185,6 @@ pub struct Simulation {
     variant: Variant,
     /// Communication time: the outputs refer to it.
     t: f64,
-    plant: Plant,
 }
 
 macro_rules! each_variant {
@@ -206,19 +205,11 @@ impl Simulation {
             Dof::One => Variant::One(Run::new(OneDof { plant, mode }, OneDof::initial_state(), t0, rtol)),
             Dof::Two => Variant::Two(Run::new(TwoDof { plant, mode }, TwoDof::initial_state(), t0, rtol)),
         };
-        Simulation { variant, t: t0, plant }
+        Simulation { variant, t: t0 }
     }
 
     pub fn time(&self) -> f64 {
         self.t
-    }
-
-    pub fn plant(&self) -> &Plant {
-        &self.plant
-    }
-
-    pub fn valve_command(&self) -> f64 {
-        each_variant!(&self.variant, run => run.model.mode.valve.command)
     }
 
     /// Applies a new valve command from the current time on.
@@ -299,7 +290,7 @@ impl Simulation {
             Dof::One => Variant::One(Run::decode(OneDof { plant, mode }, r)?),
             Dof::Two => Variant::Two(Run::decode(TwoDof { plant, mode }, r)?),
         };
-        let simulation = Simulation { variant, t, plant };
+        let simulation = Simulation { variant, t };
         let t_solver = simulation.integrator_time();
         let t_previous = each_variant!(&simulation.variant, run => run.solver.t_previous());
         if !(t_previous <= t && t <= t_solver) {

@@ -55,10 +55,6 @@ impl Cross {
         cross
     }
 
-    pub fn i13(&self) -> f64 {
-        self.i13
-    }
-
     /// Cross angle at phi1 = 0, the origin of the conveyor position.
     pub fn beta_at_zero(&self) -> f64 {
         self.beta_at_zero
