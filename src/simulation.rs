@@ -154,7 +154,6 @@ impl<M: Conveyor<N>, I: Integrator<N>, const N: usize> Run<M, I, N> {
         }
         let t_open = self.model.plant().params.t_open;
         let (u, _) = mode.valve.opening(t, t_open);
-        let u = if mode.valve.is_moving() { u } else { mode.valve.u0 };
         let valve = Valve { t0: t, u0: u, command };
         let mode = Mode { valve, ..mode };
         self.model.set_mode(mode);

@@ -274,13 +274,8 @@ impl<const N: usize> Dopri5<N> {
         let y_new = y + (k1 * A71 + k3 * A73 + k4 * A74 + k5 * A75 + k6 * A76) * h;
         let k7 = system.rhs(t + h, &y_new);
         let error = (k1 * E1 + k3 * E3 + k4 * E4 + k5 * E5 + k6 * E6 + k7 * E7) * h;
-        let mut sum = 0.0;
-        for i in 0..N {
-            let scale = self.rtol * TOLERANCE_SHARE * (nominal[i] + y[i].abs().max(y_new[i].abs()));
-            sum += (error[i] / scale).powi(2);
-        }
-        let err = (sum / N as f64).sqrt();
-        let finite = y_new.iter().chain(k7.iter()).all(|v| v.is_finite());
+        let err = super::error_norm(&error, &y, &y_new, nominal, self.rtol * TOLERANCE_SHARE);
+        let finite = k7.iter().all(|v| v.is_finite());
         let difference = y_new - y;
         let spline = k1 * h - difference;
         Attempt {

@@ -74,6 +74,23 @@ fn plan_step(t: f64, t_limit: f64, proposal: f64, max_step: f64) -> Result<(f64,
     Ok((h, false))
 }
 
+/// Weighted RMS norm of a local error estimate: each component against
+/// rtol·(nominal + the larger magnitude at the step's ends). Infinite when the
+/// new state is not finite, so the step is rejected.
+fn error_norm<const N: usize>(
+    error: &SVector<f64, N>,
+    y0: &SVector<f64, N>,
+    y1: &SVector<f64, N>,
+    nominal: &SVector<f64, N>,
+    rtol: f64,
+) -> f64 {
+    if !y1.iter().all(|v| v.is_finite()) {
+        return f64::INFINITY;
+    }
+    let sum: f64 = (0..N).map(|i| (error[i] / (rtol * (nominal[i] + y0[i].abs().max(y1[i].abs())))).powi(2)).sum();
+    (sum / N as f64).sqrt()
+}
+
 /// Why the integrator could not go on.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum SolverError {

@@ -1,4 +1,4 @@
-use nalgebra::SVector;
+use nalgebra::{SMatrix, SVector};
 
 use super::lu::Lu;
 use super::{read_vector, Integrator, OdeSystem, SolverError, Stats};
@@ -70,6 +70,14 @@ struct Dense<const N: usize> {
     c4: SVector<f64, N>,
 }
 
+impl<const N: usize> Dense<N> {
+    fn at(&self, t: f64) -> SVector<f64, N> {
+        let s = (t - self.t0) / self.h;
+        let s1 = 1.0 - s;
+        self.y0 * s1 + (self.y1 + (self.c3 + self.c4 * s) * s1) * s
+    }
+}
+
 /// How a call of [`Rodas4::step`] ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum StepEnd {
@@ -92,6 +100,13 @@ pub struct Rodas4<const N: usize> {
     err_previous: f64,
     dense: Option<Dense<N>>,
     pub stats: Stats,
+}
+
+/// f, ∂f/∂y and ∂f/∂t at the start of a step: shared by its attempts.
+struct Linearization<const N: usize> {
+    f0: SVector<f64, N>,
+    jacobian: SMatrix<f64, N, N>,
+    dfdt: SVector<f64, N>,
 }
 
 struct Attempt<const N: usize> {
@@ -146,11 +161,7 @@ impl<const N: usize> Integrator<N> for Rodas4<N> {
     /// State at time t inside the last accepted step (or at its end).
     fn interpolate(&self, t: f64) -> SVector<f64, N> {
         match self.dense {
-            Some(d) if t != self.t => {
-                let s = (t - d.t0) / d.h;
-                let s1 = 1.0 - s;
-                d.y0 * s1 + (d.y1 + (d.c3 + d.c4 * s) * s1) * s
-            }
+            Some(d) if t != self.t => d.at(t),
             _ => self.y,
         }
     }
@@ -160,6 +171,7 @@ impl<const N: usize> Integrator<N> for Rodas4<N> {
     /// step, the step is cut back to the located crossing.
     fn step<S: OdeSystem<N>>(&mut self, system: &S, t_limit: f64) -> Result<StepEnd, SolverError> {
         let (f0, jacobian, dfdt) = system.rhs_and_jacobian(self.t, &self.y);
+        let linearization = Linearization { f0, jacobian, dfdt };
         self.stats.rhs_evaluations += 1;
         self.stats.jacobian_evaluations += 1;
         if !f0.iter().chain(jacobian.iter()).chain(dfdt.iter()).all(|v| v.is_finite()) {
@@ -169,7 +181,7 @@ impl<const N: usize> Integrator<N> for Rodas4<N> {
         let mut rejected = false;
         loop {
             let (h, lands) = super::plan_step(self.t, t_limit, self.h_next, MAX_STEP)?;
-            let attempt = self.attempt(system, &f0, &jacobian, &dfdt, h, &nominal)?;
+            let attempt = self.attempt(system, &linearization, h, &nominal)?;
             let err = attempt.err;
             if err <= 1.0 {
                 let mut factor = (err.sqrt().sqrt() / SAFETY).clamp(1.0 / MAX_FACTOR, 1.0 / MIN_FACTOR);
@@ -188,7 +200,7 @@ impl<const N: usize> Integrator<N> for Rodas4<N> {
                 self.err_previous = err.max(1e-4);
                 self.stats.accepted_steps += 1;
                 let t_end = if lands { t_limit } else { self.t + h };
-                return self.accept(system, attempt, t_end, &f0, &jacobian, &dfdt, &nominal);
+                return self.accept(system, attempt, t_end, &linearization, &nominal);
             }
             self.stats.rejected_steps += 1;
             rejected = true;
@@ -250,15 +262,12 @@ impl<const N: usize> Integrator<N> for Rodas4<N> {
 }
 
 impl<const N: usize> Rodas4<N> {
-    #[allow(clippy::too_many_arguments)]
     fn accept<S: OdeSystem<N>>(
         &mut self,
         system: &S,
         attempt: Attempt<N>,
         t_end: f64,
-        f0: &SVector<f64, N>,
-        jacobian: &nalgebra::SMatrix<f64, N, N>,
-        dfdt: &SVector<f64, N>,
+        linearization: &Linearization<N>,
         nominal: &SVector<f64, N>,
     ) -> Result<StepEnd, SolverError> {
         if system.event_indicator(&attempt.y) >= 0.0 {
@@ -271,12 +280,11 @@ impl<const N: usize> Rodas4<N> {
         // so the state there is integrated, not interpolated.
         let dense = attempt.dense;
         let (g0, g1) = (system.event_indicator(&self.y), system.event_indicator(&attempt.y));
-        let t_event =
-            super::locate_crossing(|t| system.event_indicator(&interpolate_in(&dense, t)), self.t, t_end, g0, g1);
+        let t_event = super::locate_crossing(|t| system.event_indicator(&dense.at(t)), self.t, t_end, g0, g1);
         self.stats.events += 1;
         let h_event = t_event - self.t;
         if h_event > super::min_step(self.t) {
-            let redone = self.attempt(system, f0, jacobian, dfdt, h_event, nominal)?;
+            let redone = self.attempt(system, linearization, h_event, nominal)?;
             self.y = redone.y;
             self.dense = Some(redone.dense);
         }
@@ -287,13 +295,12 @@ impl<const N: usize> Rodas4<N> {
     fn attempt<S: OdeSystem<N>>(
         &mut self,
         system: &S,
-        f0: &SVector<f64, N>,
-        jacobian: &nalgebra::SMatrix<f64, N, N>,
-        dfdt: &SVector<f64, N>,
+        linearization: &Linearization<N>,
         h: f64,
         nominal: &SVector<f64, N>,
     ) -> Result<Attempt<N>, SolverError> {
         let (t, y) = (self.t, self.y);
+        let Linearization { f0, jacobian, dfdt } = linearization;
         let mut matrix = -jacobian;
         for i in 0..N {
             matrix[(i, i)] += 1.0 / (GAMMA * h);
@@ -318,13 +325,7 @@ impl<const N: usize> Rodas4<N> {
         let stage6 = stage5 + k5;
         let k6 = solve(rhs(t + h, &stage6) + (k1 * C61 + k2 * C62 + k3 * C63 + k4 * C64 + k5 * C65) / h)?;
         let y_new = stage6 + k6;
-        let mut sum = 0.0;
-        for i in 0..N {
-            let scale = self.rtol * (nominal[i] + y[i].abs().max(y_new[i].abs()));
-            sum += (k6[i] / scale).powi(2);
-        }
-        let err = (sum / N as f64).sqrt();
-        let err = if y_new.iter().all(|v| v.is_finite()) { err } else { f64::INFINITY };
+        let err = super::error_norm(&k6, &y, &y_new, nominal, self.rtol);
         Ok(Attempt {
             y: y_new,
             err,
@@ -370,16 +371,10 @@ impl Stats {
     }
 }
 
-fn interpolate_in<const N: usize>(d: &Dense<N>, t: f64) -> SVector<f64, N> {
-    let s = (t - d.t0) / d.h;
-    let s1 = 1.0 - s;
-    d.y0 * s1 + (d.y1 + (d.c3 + d.c4 * s) * s1) * s
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{SMatrix, Vector2};
+    use nalgebra::Vector2;
 
     /// Stiff linear test problem with a known solution (Prothero–Robinson):
     /// y' = -1000 (y - cos t) - sin t, y = cos t; plus a plain oscillator.
