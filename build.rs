@@ -24,17 +24,23 @@ struct Variable {
     unit: Option<String>,
     display_unit: Option<String>,
     start: Option<String>,
+    /// 1-based index of the state this variable is the derivative of.
+    derivative: Option<usize>,
 }
 
 #[derive(Debug, Default)]
 struct Description {
     guid: String,
     model_identifier: String,
+    exchange_model_identifier: Option<String>,
+    number_of_event_indicators: usize,
     units: BTreeMap<String, BTreeSet<String>>,
     log_categories: Vec<String>,
     variables: Vec<Variable>,
     outputs: Vec<usize>,
     initial_unknowns: Vec<usize>,
+    /// ModelStructure/Derivatives: index and dependencies (None: on everything).
+    derivatives: Vec<(usize, Option<Vec<usize>>)>,
     default_tolerance: Option<f64>,
 }
 
@@ -57,6 +63,7 @@ fn parse(text: &str) -> Description {
     let mut current_unit: Option<String> = None;
     let mut in_outputs = false;
     let mut in_initial_unknowns = false;
+    let mut in_derivatives = false;
     loop {
         let event = reader.read_event().expect("malformed XML");
         let (element, is_empty) = match &event {
@@ -67,6 +74,7 @@ fn parse(text: &str) -> Description {
                     "Unit" => current_unit = None,
                     "Outputs" => in_outputs = false,
                     "InitialUnknowns" => in_initial_unknowns = false,
+                    "Derivatives" => in_derivatives = false,
                     _ => {}
                 }
                 continue;
@@ -80,9 +88,15 @@ fn parse(text: &str) -> Description {
             "fmiModelDescription" => {
                 assert_eq!(attr("fmiVersion").as_deref(), Some("2.0"), "fmiVersion must be 2.0");
                 description.guid = attr("guid").expect("guid missing");
+                description.number_of_event_indicators = attr("numberOfEventIndicators")
+                    .map_or(0, |n| n.parse().expect("numberOfEventIndicators must be an unsigned integer"));
             }
             "CoSimulation" => {
                 description.model_identifier = attr("modelIdentifier").expect("modelIdentifier missing");
+            }
+            "ModelExchange" => {
+                description.exchange_model_identifier =
+                    Some(attr("modelIdentifier").expect("ModelExchange without modelIdentifier"));
             }
             "Unit" => {
                 let name = attr("name").expect("Unit without name");
@@ -121,13 +135,20 @@ fn parse(text: &str) -> Description {
                 variable.unit = attr("unit");
                 variable.display_unit = attr("displayUnit");
                 variable.start = attr("start");
+                variable.derivative = attr("derivative").map(|i| i.parse().expect("derivative must be an index"));
             }
             "Outputs" => in_outputs = !is_empty,
             "InitialUnknowns" => in_initial_unknowns = !is_empty,
+            "Derivatives" => in_derivatives = !is_empty,
             "Unknown" => {
                 let index: usize = attr("index").expect("Unknown without index").parse().expect("index");
                 if in_outputs {
                     description.outputs.push(index);
+                } else if in_derivatives {
+                    let dependencies = attr("dependencies").map(|list| {
+                        list.split_whitespace().map(|i| i.parse().expect("dependencies must be indices")).collect()
+                    });
+                    description.derivatives.push((index, dependencies));
                 } else if in_initial_unknowns {
                     description.initial_unknowns.push(index);
                 }
@@ -145,10 +166,8 @@ fn check(description: &Description) -> Vec<String> {
     let mut vrs = BTreeSet::new();
     for variable in &description.variables {
         let name = &variable.name;
-        let is_identifier = name.chars().next().is_some_and(|c| c.is_ascii_alphabetic())
-            && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
-        if !is_identifier {
-            problems.push(format!("{name}: the name must be an ASCII identifier"));
+        if !is_identifier(plain_name(name)) {
+            problems.push(format!("{name}: the name must be an ASCII identifier or der(identifier)"));
         }
         if !names.insert(name.clone()) {
             problems.push(format!("{name}: declared twice"));
@@ -186,7 +205,10 @@ fn check(description: &Description) -> Vec<String> {
             "calculatedParameter" | "output" if variable.initial.as_deref() != Some("calculated") => {
                 problems.push(format!("{name}: must have initial=\"calculated\""))
             }
-            "parameter" | "input" | "calculatedParameter" | "output" => {}
+            "local" if has_start || variable.initial.as_deref() != Some("calculated") => {
+                problems.push(format!("{name}: a local variable here is calculated: initial=\"calculated\", no start"))
+            }
+            "parameter" | "input" | "calculatedParameter" | "output" | "local" => {}
             other => problems.push(format!("{name}: causality {other} is not used by this FMU")),
         }
         if let Some(start) = &variable.start {
@@ -207,9 +229,17 @@ fn check(description: &Description) -> Vec<String> {
     if description.outputs != outputs {
         problems.push(format!("ModelStructure/Outputs lists {:?}, the outputs are {outputs:?}", description.outputs));
     }
-    let initial_unknowns = indices_where(&|v| {
-        matches!(v.causality.as_str(), "output" | "calculatedParameter") && v.initial.as_deref() == Some("calculated")
-    });
+    problems.extend(check_states(description));
+    let states: BTreeSet<usize> = description.variables.iter().filter_map(|v| v.derivative).collect();
+    let initial_unknowns: Vec<usize> = (1..=description.variables.len())
+        .filter(|&i| {
+            let v = &description.variables[i - 1];
+            let exposed = matches!(v.causality.as_str(), "output" | "calculatedParameter")
+                || v.derivative.is_some()
+                || states.contains(&i);
+            exposed && v.initial.as_deref() == Some("calculated")
+        })
+        .collect();
     if description.initial_unknowns != initial_unknowns {
         problems.push(format!(
             "ModelStructure/InitialUnknowns lists {:?}, expected {initial_unknowns:?}",
@@ -221,6 +251,85 @@ fn check(description: &Description) -> Vec<String> {
     }
     if description.default_tolerance.is_none() {
         problems.push("DefaultExperiment needs a tolerance".into());
+    }
+    problems
+}
+
+fn is_identifier(name: &str) -> bool {
+    name.chars().next().is_some_and(|c| c.is_ascii_alphabetic())
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+}
+
+/// `x` for a derivative's name `der(x)`, else the name itself.
+fn plain_name(name: &str) -> &str {
+    name.strip_prefix("der(").and_then(|rest| rest.strip_suffix(')')).unwrap_or(name)
+}
+
+/// The Rust identifier of a variable: `der(x)` becomes `der_x`.
+fn rust_name(name: &str) -> String {
+    if name.starts_with("der(") {
+        format!("der_{}", plain_name(name))
+    } else {
+        name.to_string()
+    }
+}
+
+/// Continuous states, their derivatives and ModelStructure/Derivatives agree;
+/// the Model Exchange interface names the same binary.
+fn check_states(description: &Description) -> Vec<String> {
+    let mut problems = Vec::new();
+    let variables = &description.variables;
+    let derivative_indices: Vec<usize> =
+        (1..=variables.len()).filter(|&i| variables[i - 1].derivative.is_some()).collect();
+    let listed: Vec<usize> = description.derivatives.iter().map(|(i, _)| *i).collect();
+    if listed != derivative_indices {
+        problems.push(format!(
+            "ModelStructure/Derivatives lists {listed:?}, the variables with a derivative attribute are {derivative_indices:?}"
+        ));
+    }
+    for &i in &derivative_indices {
+        let derivative = &variables[i - 1];
+        let state_index = derivative.derivative.unwrap();
+        match variables.get(state_index.wrapping_sub(1)) {
+            None => {
+                problems.push(format!("{}: derivative of index {state_index}, which does not exist", derivative.name))
+            }
+            Some(state) => {
+                if derivative.name != format!("der({})", state.name) {
+                    problems.push(format!("{}: must be named der({}) after its state", derivative.name, state.name));
+                }
+                if state.kind != "Real" || state.variability != "continuous" {
+                    problems.push(format!("{}: a continuous state must be a continuous Real", state.name));
+                }
+            }
+        }
+    }
+    let knowns: BTreeSet<usize> = variables
+        .iter()
+        .filter_map(|v| v.derivative)
+        .chain((1..=variables.len()).filter(|&i| variables[i - 1].causality == "input"))
+        .collect();
+    for (index, dependencies) in &description.derivatives {
+        for dependency in dependencies.iter().flatten() {
+            if !knowns.contains(dependency) {
+                problems.push(format!(
+                    "Derivatives/Unknown {index}: dependency {dependency} is neither a state nor an input"
+                ));
+            }
+        }
+    }
+    let events = description.number_of_event_indicators;
+    if events == 0 && !derivative_indices.is_empty() {
+        problems.push("numberOfEventIndicators is 0 while the model has states and zone edges".into());
+    }
+    match &description.exchange_model_identifier {
+        Some(id) if *id != description.model_identifier => {
+            problems.push(format!("ModelExchange names {id}, CoSimulation {}", description.model_identifier))
+        }
+        None if !derivative_indices.is_empty() => {
+            problems.push("continuous states without a ModelExchange element".into())
+        }
+        _ => {}
     }
     problems
 }
@@ -250,7 +359,7 @@ fn generate(description: &Description) -> String {
     writeln!(w, "pub enum Var {{").unwrap();
     for variable in &description.variables {
         writeln!(w, "    /// {}", variable.description).unwrap();
-        writeln!(w, "    {},", variable.name).unwrap();
+        writeln!(w, "    {},", rust_name(&variable.name)).unwrap();
     }
     writeln!(w, "}}").unwrap();
     writeln!(w, "pub const VARIABLES: [VarInfo; {}] = [", description.variables.len()).unwrap();
@@ -262,7 +371,8 @@ fn generate(description: &Description) -> String {
         };
         writeln!(
             w,
-            "    VarInfo {{ var: Var::{name}, name: {name:?}, vr: {vr}, kind: Kind::{kind}, causality: Causality::{causality}, variability: Variability::{variability}, start: {start}, unit: {unit:?} }},",
+            "    VarInfo {{ var: Var::{var}, name: {name:?}, vr: {vr}, kind: Kind::{kind}, causality: Causality::{causality}, variability: Variability::{variability}, start: {start}, unit: {unit:?} }},",
+            var = rust_name(&variable.name),
             name = variable.name,
             vr = variable.vr,
             kind = variable.kind,
@@ -278,12 +388,21 @@ fn generate(description: &Description) -> String {
     writeln!(w, "    pub const fn from_vr(vr: u32) -> Option<Var> {{").unwrap();
     writeln!(w, "        match vr {{").unwrap();
     for variable in &description.variables {
-        writeln!(w, "            {} => Some(Var::{}),", variable.vr, variable.name).unwrap();
+        writeln!(w, "            {} => Some(Var::{}),", variable.vr, rust_name(&variable.name)).unwrap();
     }
     writeln!(w, "            _ => None,").unwrap();
     writeln!(w, "        }}").unwrap();
     writeln!(w, "    }}").unwrap();
     writeln!(w, "}}").unwrap();
+    let var_of = |index: usize| format!("Var::{}", rust_name(&description.variables[index - 1].name));
+    let derivatives: Vec<String> = description.derivatives.iter().map(|(i, _)| var_of(*i)).collect();
+    let states: Vec<String> =
+        description.derivatives.iter().map(|(i, _)| var_of(description.variables[i - 1].derivative.unwrap())).collect();
+    writeln!(w, "/// The continuous states, in the order of ModelStructure/Derivatives.").unwrap();
+    writeln!(w, "pub const CONTINUOUS_STATES: [Var; {}] = [{}];", states.len(), states.join(", ")).unwrap();
+    writeln!(w, "/// Their derivatives, in the same order.").unwrap();
+    writeln!(w, "pub const STATE_DERIVATIVES: [Var; {}] = [{}];", derivatives.len(), derivatives.join(", ")).unwrap();
+    writeln!(w, "pub const NUMBER_OF_EVENT_INDICATORS: usize = {};", description.number_of_event_indicators).unwrap();
     out
 }
 

@@ -5,7 +5,11 @@
 <fmiModelDescription fmiVersion="2.0" modelName="ShellConveyor"
   guid="{5c1e0a2b-8f3d-4c6e-9a71-2b4d6e8f0a13}"
   description="Hydraulic drive of a shell conveyor with a Maltese cross (Geneva drive), 1-DOF and 2-DOF models"
-  version="0.1.0" generationTool="shell_conveyor" variableNamingConvention="flat" numberOfEventIndicators="0">
+  version="0.1.0" generationTool="shell_conveyor" variableNamingConvention="flat" numberOfEventIndicators="2">
+  <ModelExchange modelIdentifier="ShellConveyor" needsExecutionTool="false"
+    completedIntegratorStepNotNeeded="true" canBeInstantiatedOnlyOncePerProcess="false"
+    canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true"
+    providesDirectionalDerivative="true"/>
   <CoSimulation modelIdentifier="ShellConveyor" needsExecutionTool="false"
     canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0"
     canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false"
@@ -30,6 +34,8 @@
       <BaseUnit m="1"/>
       <DisplayUnit name="mm" factor="1000.0"/>
     </Unit>
+    <Unit name="1/s"><BaseUnit s="-1"/></Unit>
+    <Unit name="rad/s2"><BaseUnit rad="1" s="-2"/></Unit>
     <Unit name="m/s"><BaseUnit m="1" s="-1"/></Unit>
     <Unit name="m/s2"><BaseUnit m="1" s="-2"/></Unit>
     <Unit name="m/rad"><BaseUnit m="1" rad="-1"/></Unit>
@@ -48,6 +54,10 @@
       <BaseUnit kg="1" m="-1" s="-2"/>
       <DisplayUnit name="MPa" factor="1e-06"/>
       <DisplayUnit name="bar" factor="1e-05"/>
+    </Unit>
+    <Unit name="Pa/s">
+      <BaseUnit kg="1" m="-1" s="-3"/>
+      <DisplayUnit name="MPa/s" factor="1e-06"/>
     </Unit>
     <Unit name="m3">
       <BaseUnit m="3"/>
@@ -260,7 +270,7 @@
       <Real unit="N"/>
     </ScalarVariable>
     <!-- 39 -->
-    <ScalarVariable name="valve_command" valueReference="201" causality="input" variability="continuous"
+    <ScalarVariable name="valve_command" valueReference="201" causality="input" variability="discrete"
       description="Distributor command: 0 centre (supply blocked, lines to tank), 1 fully open; outside [0, 1] clamped with a warning">
       <Real unit="1" start="1"/>
     </ScalarVariable>
@@ -399,6 +409,51 @@
       description="Roller passes completed since phi1 = 0 (conveyor pitches indexed)">
       <Integer/>
     </ScalarVariable>
+    <!-- 67 -->
+    <ScalarVariable name="shaft_twist" valueReference="401" causality="local" variability="continuous" initial="calculated"
+      description="Twist of the flexible shaft behind the cross in motor coordinates, s(phi1) - psi (2-DOF; 0 with dof = 1)">
+      <Real unit="rad"/>
+    </ScalarVariable>
+    <!-- 68 -->
+    <ScalarVariable name="shaft_twist_rate" valueReference="402" causality="local" variability="continuous" initial="calculated"
+      description="Rate of the shaft twist, i3*omega1 - dpsi/dt (2-DOF; 0 with dof = 1)">
+      <Real unit="rad/s"/>
+    </ScalarVariable>
+    <!-- 69 -->
+    <ScalarVariable name="der(phi1)" valueReference="410" causality="local" variability="continuous" initial="calculated"
+      description="Rate of the motor shaft angle (= omega1)">
+      <Real unit="rad" derivative="43"/>
+    </ScalarVariable>
+    <!-- 70 -->
+    <ScalarVariable name="der(omega1)" valueReference="411" causality="local" variability="continuous" initial="calculated"
+      description="Angular acceleration of the motor shaft">
+      <Real unit="rad/s2" derivative="44"/>
+    </ScalarVariable>
+    <!-- 71 -->
+    <ScalarVariable name="der(p1)" valueReference="412" causality="local" variability="continuous" initial="calculated"
+      description="Rate of the inlet-line pressure">
+      <Real unit="Pa/s" derivative="56"/>
+    </ScalarVariable>
+    <!-- 72 -->
+    <ScalarVariable name="der(p2)" valueReference="413" causality="local" variability="continuous" initial="calculated"
+      description="Rate of the outlet-line pressure">
+      <Real unit="Pa/s" derivative="57"/>
+    </ScalarVariable>
+    <!-- 73 -->
+    <ScalarVariable name="der(shaft_twist)" valueReference="414" causality="local" variability="continuous" initial="calculated"
+      description="Rate of the shaft twist (= shaft_twist_rate; 0 with dof = 1)">
+      <Real unit="rad/s" derivative="67"/>
+    </ScalarVariable>
+    <!-- 74 -->
+    <ScalarVariable name="der(shaft_twist_rate)" valueReference="415" causality="local" variability="continuous" initial="calculated"
+      description="Rate of the shaft twist rate (0 with dof = 1)">
+      <Real unit="rad/s2" derivative="68"/>
+    </ScalarVariable>
+    <!-- 75 -->
+    <ScalarVariable name="der(valve_opening)" valueReference="416" causality="local" variability="continuous" initial="calculated"
+      description="Rate of the spool opening: +-1/t_open while the spool moves, 0 at rest">
+      <Real unit="1/s" derivative="63"/>
+    </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
@@ -430,6 +485,15 @@
       <Unknown index="65"/>
       <Unknown index="66"/>
     </Outputs>
+    <Derivatives>
+      <Unknown index="69" dependencies="44"/>
+      <Unknown index="70" dependencies="43 44 56 57 67 68"/>
+      <Unknown index="71" dependencies="44 56 63"/>
+      <Unknown index="72" dependencies="44 57 63"/>
+      <Unknown index="73" dependencies="68"/>
+      <Unknown index="74" dependencies="43 44 56 57 67 68"/>
+      <Unknown index="75" dependencies=""/>
+    </Derivatives>
     <InitialUnknowns>
       <Unknown index="34"/>
       <Unknown index="35"/>
@@ -463,6 +527,15 @@
       <Unknown index="64"/>
       <Unknown index="65"/>
       <Unknown index="66"/>
+      <Unknown index="67"/>
+      <Unknown index="68"/>
+      <Unknown index="69"/>
+      <Unknown index="70"/>
+      <Unknown index="71"/>
+      <Unknown index="72"/>
+      <Unknown index="73"/>
+      <Unknown index="74"/>
+      <Unknown index="75"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -1,5 +1,5 @@
-//! The C border: every `fmi2*` function of the FMI 2.0 common and
-//! co-simulation API. Each export checks its pointers and lengths before it
+//! The C border: every `fmi2*` function of the FMI 2.0 common,
+//! co-simulation and (in [`model_exchange`]) model-exchange API. Each export checks its pointers and lengths before it
 //! touches them, runs its body under `catch_unwind` (a panic answers
 //! `fmi2Fatal`, it never unwinds into the importer) and hands over to the
 //! safe [`Instance`].
@@ -21,7 +21,9 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use fmi_sys::fmi2::*;
 
-use crate::instance::{Call, CallResult, Instance, Log, Snapshot, Status};
+mod model_exchange;
+
+use crate::instance::{Call, CallResult, Instance, Interface, Log, Snapshot, Status};
 use crate::variables::{GUID, LOG_CATEGORIES};
 
 /// Marks live instances and states of this library, so that a stale or
@@ -243,15 +245,18 @@ pub unsafe extern "C" fn fmi2Instantiate(
         if name.is_empty() {
             return refuse("instanceName is NULL or empty".into());
         }
-        if fmu_type != fmi2Type_fmi2CoSimulation {
-            return refuse(format!("fmuType = {fmu_type}: this FMU supports co-simulation only"));
-        }
+        #[allow(non_upper_case_globals)]
+        let interface = match fmu_type {
+            fmi2Type_fmi2CoSimulation => Interface::CoSimulation,
+            fmi2Type_fmi2ModelExchange => Interface::ModelExchange,
+            other => return refuse(format!("fmuType = {other} is neither fmi2ModelExchange nor fmi2CoSimulation")),
+        };
         // SAFETY: fmu_guid is NULL or a NUL-terminated string.
         match unsafe { text(fmu_guid) } {
             Some(guid) if guid == GUID => {}
             guid => return refuse(format!("fmuGUID = {guid:?} does not match {GUID}")),
         }
-        let instance = Instance::new(name, Box::new(log), logging_on != 0);
+        let instance = Instance::new(name, interface, Box::new(log), logging_on != 0);
         Box::into_raw(Box::new(Component { tag: INSTANCE_TAG, instance })).cast()
     });
     result.unwrap_or(std::ptr::null_mut())
@@ -664,22 +669,6 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
 // Not supported: present, and answering fmi2Error with a reason
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
-    c: fmi2Component,
-    _unknown: *const fmi2ValueReference,
-    _n_unknown: usize,
-    _known: *const fmi2ValueReference,
-    _n_known: usize,
-    _dv_known: *const fmi2Real,
-    _dv_unknown: *mut fmi2Real,
-) -> fmi2Status {
-    // SAFETY: see the module's safety contract; no array is touched.
-    unsafe {
-        with_instance(c, "fmi2GetDirectionalDerivative", |i| to_fmi(i.unsupported(Call::GetDirectionalDerivative)))
-    }
-}
-
-#[no_mangle]
 pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     c: fmi2Component,
     _vr: *const fmi2ValueReference,
@@ -846,7 +835,17 @@ const _: [(); 0] = {
     let _: fmi2SerializedFMUstateSizeTYPE = Some(fmi2SerializedFMUstateSize);
     let _: fmi2SerializeFMUstateTYPE = Some(fmi2SerializeFMUstate);
     let _: fmi2DeSerializeFMUstateTYPE = Some(fmi2DeSerializeFMUstate);
-    let _: fmi2GetDirectionalDerivativeTYPE = Some(fmi2GetDirectionalDerivative);
+    let _: fmi2GetDirectionalDerivativeTYPE = Some(model_exchange::fmi2GetDirectionalDerivative);
+    let _: fmi2EnterEventModeTYPE = Some(model_exchange::fmi2EnterEventMode);
+    let _: fmi2NewDiscreteStatesTYPE = Some(model_exchange::fmi2NewDiscreteStates);
+    let _: fmi2EnterContinuousTimeModeTYPE = Some(model_exchange::fmi2EnterContinuousTimeMode);
+    let _: fmi2CompletedIntegratorStepTYPE = Some(model_exchange::fmi2CompletedIntegratorStep);
+    let _: fmi2SetTimeTYPE = Some(model_exchange::fmi2SetTime);
+    let _: fmi2SetContinuousStatesTYPE = Some(model_exchange::fmi2SetContinuousStates);
+    let _: fmi2GetDerivativesTYPE = Some(model_exchange::fmi2GetDerivatives);
+    let _: fmi2GetEventIndicatorsTYPE = Some(model_exchange::fmi2GetEventIndicators);
+    let _: fmi2GetContinuousStatesTYPE = Some(model_exchange::fmi2GetContinuousStates);
+    let _: fmi2GetNominalsOfContinuousStatesTYPE = Some(model_exchange::fmi2GetNominalsOfContinuousStates);
     let _: fmi2SetRealInputDerivativesTYPE = Some(fmi2SetRealInputDerivatives);
     let _: fmi2GetRealOutputDerivativesTYPE = Some(fmi2GetRealOutputDerivatives);
     let _: fmi2DoStepTYPE = Some(fmi2DoStep);

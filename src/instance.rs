@@ -1,13 +1,17 @@
-//! One FMU instance in safe Rust: the FMI 2.0 co-simulation state machine
-//! (which call is allowed in which phase), getters and setters by value
-//! reference, the communication step, saved states, and logging. The
-//! `extern "C"` layer in `ffi` only converts pointers and calls in here.
+//! One FMU instance in safe Rust: the FMI 2.0 state machines of both
+//! interfaces (which call is allowed in which phase, one table each),
+//! getters and setters by value reference, the co-simulation step, saved
+//! states, and logging. The Model Exchange calls are in [`model_exchange`].
+//! The `extern "C"` layer in `ffi` only converts pointers and calls in here.
 
+pub mod model_exchange;
+
+use crate::hybrid::{Hybrid, States, NX};
 use crate::model::{Dof, Outputs, Params, Plant};
 use crate::simulation::{Event, Simulation};
 use crate::state::{self, SavedState};
 use crate::variables::{
-    slot, start_params, start_valve_command, Causality, Kind, Slot, Var, DEFAULT_TOLERANCE, LOG_CATEGORIES,
+    slot, start_params, start_valve_command, Causality, Kind, Slot, Var, Variability, DEFAULT_TOLERANCE, LOG_CATEGORIES,
 };
 
 /// Status of a call, as FMI knows it.
@@ -20,7 +24,25 @@ pub enum Status {
     Fatal,
 }
 
-/// The phases of the FMI 2.0 co-simulation state machine.
+/// The FMI 2.0 interface an instance was created for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Interface {
+    CoSimulation,
+    ModelExchange,
+}
+
+impl Interface {
+    pub fn name(self) -> &'static str {
+        match self {
+            Interface::CoSimulation => "Co-Simulation",
+            Interface::ModelExchange => "Model Exchange",
+        }
+    }
+}
+
+/// The phases of the FMI 2.0 state machines: Co-Simulation steps between
+/// StepComplete and StepFailed, Model Exchange between EventMode and
+/// ContinuousTimeMode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Phase {
     Instantiated,
@@ -30,6 +52,8 @@ pub enum Phase {
     Terminated,
     Error,
     Fatal,
+    EventMode,
+    ContinuousTimeMode,
 }
 
 impl Phase {
@@ -44,10 +68,14 @@ const STEP_COMPLETE: u8 = Phase::StepComplete.bit();
 const STEP_FAILED: u8 = Phase::StepFailed.bit();
 const TERMINATED: u8 = Phase::Terminated.bit();
 const ERROR: u8 = Phase::Error.bit();
+const EVENT: u8 = Phase::EventMode.bit();
+const CONTINUOUS: u8 = Phase::ContinuousTimeMode.bit();
 /// Every phase but Fatal.
-const ALIVE: u8 = INSTANTIATED | INITIALIZATION | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
+const ALIVE: u8 = INSTANTIATED | INITIALIZATION | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR | EVENT | CONTINUOUS;
 const READABLE: u8 = INITIALIZATION | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
 const STATUS_QUERY: u8 = STEP_COMPLETE | STEP_FAILED | TERMINATED;
+/// Model Exchange: where values can be read.
+const ME_READABLE: u8 = INITIALIZATION | EVENT | CONTINUOUS | TERMINATED | ERROR;
 
 /// The FMI functions an instance answers, with the phases each is allowed in
 /// (the table of FMI 2.0 §4.2.4, as in the Reference FMUs).
@@ -79,6 +107,16 @@ pub enum Call {
     DoStep,
     CancelStep,
     GetStatus,
+    EnterEventMode,
+    NewDiscreteStates,
+    EnterContinuousTimeMode,
+    CompletedIntegratorStep,
+    SetTime,
+    SetContinuousStates,
+    GetDerivatives,
+    GetEventIndicators,
+    GetContinuousStates,
+    GetNominalsOfContinuousStates,
 }
 
 impl Call {
@@ -110,10 +148,61 @@ impl Call {
             Call::DoStep => "fmi2DoStep",
             Call::CancelStep => "fmi2CancelStep",
             Call::GetStatus => "fmi2Get*Status",
+            Call::EnterEventMode => "fmi2EnterEventMode",
+            Call::NewDiscreteStates => "fmi2NewDiscreteStates",
+            Call::EnterContinuousTimeMode => "fmi2EnterContinuousTimeMode",
+            Call::CompletedIntegratorStep => "fmi2CompletedIntegratorStep",
+            Call::SetTime => "fmi2SetTime",
+            Call::SetContinuousStates => "fmi2SetContinuousStates",
+            Call::GetDerivatives => "fmi2GetDerivatives",
+            Call::GetEventIndicators => "fmi2GetEventIndicators",
+            Call::GetContinuousStates => "fmi2GetContinuousStates",
+            Call::GetNominalsOfContinuousStates => "fmi2GetNominalsOfContinuousStates",
         }
     }
 
-    fn allowed_in(self) -> u8 {
+    fn allowed_in(self, interface: Interface) -> u8 {
+        match interface {
+            Interface::CoSimulation => self.allowed_in_co_simulation(),
+            Interface::ModelExchange => self.allowed_in_model_exchange(),
+        }
+    }
+
+    /// The Model Exchange table (FMI 2.0 §3.2.3); 0 for Co-Simulation calls.
+    fn allowed_in_model_exchange(self) -> u8 {
+        match self {
+            Call::SetDebugLogging | Call::Reset => ALIVE,
+            Call::SetupExperiment | Call::EnterInitializationMode => INSTANTIATED,
+            Call::ExitInitializationMode => INITIALIZATION,
+            Call::Terminate => EVENT | CONTINUOUS,
+            Call::GetReal | Call::GetInteger | Call::GetBoolean | Call::GetString => ME_READABLE,
+            // Per variable: discrete inputs only in Event Mode (see `settable`).
+            Call::SetReal => INSTANTIATED | INITIALIZATION | EVENT | CONTINUOUS,
+            Call::SetInteger | Call::SetBoolean | Call::SetString => INSTANTIATED | INITIALIZATION | EVENT,
+            Call::GetFmuState
+            | Call::SetFmuState
+            | Call::FreeFmuState
+            | Call::SerializedFmuStateSize
+            | Call::SerializeFmuState
+            | Call::DeSerializeFmuState => ALIVE,
+            Call::GetDirectionalDerivative => ME_READABLE,
+            Call::EnterEventMode => EVENT | CONTINUOUS,
+            Call::NewDiscreteStates | Call::EnterContinuousTimeMode => EVENT,
+            Call::CompletedIntegratorStep | Call::SetContinuousStates => CONTINUOUS,
+            Call::SetTime => EVENT | CONTINUOUS,
+            Call::GetDerivatives => EVENT | CONTINUOUS | TERMINATED | ERROR,
+            Call::GetEventIndicators | Call::GetContinuousStates => ME_READABLE,
+            Call::GetNominalsOfContinuousStates => INSTANTIATED | EVENT | CONTINUOUS | TERMINATED | ERROR,
+            Call::SetRealInputDerivatives
+            | Call::GetRealOutputDerivatives
+            | Call::DoStep
+            | Call::CancelStep
+            | Call::GetStatus => 0,
+        }
+    }
+
+    /// The Co-Simulation table (FMI 2.0 §4.2.4); 0 for Model Exchange calls.
+    fn allowed_in_co_simulation(self) -> u8 {
         match self {
             Call::SetDebugLogging | Call::Reset => ALIVE,
             Call::SetupExperiment | Call::EnterInitializationMode => INSTANTIATED,
@@ -135,7 +224,22 @@ impl Call {
             // No step is ever in progress (doStep is synchronous).
             Call::CancelStep => 0,
             Call::GetStatus => STATUS_QUERY,
+            Call::EnterEventMode
+            | Call::NewDiscreteStates
+            | Call::EnterContinuousTimeMode
+            | Call::CompletedIntegratorStep
+            | Call::SetTime
+            | Call::SetContinuousStates
+            | Call::GetDerivatives
+            | Call::GetEventIndicators
+            | Call::GetContinuousStates
+            | Call::GetNominalsOfContinuousStates => 0,
         }
+    }
+
+    /// Calls that belong to one interface only.
+    fn belongs_to(self, interface: Interface) -> bool {
+        self.allowed_in(interface) != 0 || self == Call::CancelStep
     }
 }
 
@@ -164,10 +268,20 @@ fn dof_of(value: i32) -> Option<Dof> {
     }
 }
 
+/// A Model Exchange instance after initialization: the model with its
+/// discrete state, the time and the continuous states the importer set.
+#[derive(Clone, Copy, Debug)]
+pub struct Exchange {
+    pub hybrid: Hybrid,
+    pub t: f64,
+    pub x: States,
+}
+
 /// Everything an FMU state holds: all of the instance but its name,
 /// callbacks and logging switches.
 #[derive(Clone, Copy, Debug)]
 pub struct Snapshot {
+    pub interface: Interface,
     pub phase: Phase,
     pub params: Params,
     pub dof: i32,
@@ -178,6 +292,7 @@ pub struct Snapshot {
     pub stop_time: Option<f64>,
     pub last_successful_time: f64,
     pub simulation: Option<Simulation>,
+    pub exchange: Option<Exchange>,
 }
 
 /// One instance of the FMU.
@@ -192,15 +307,24 @@ pub struct Instance {
     cached_outputs: Option<Outputs>,
 }
 
+/// The model at the current time as states and derivatives, for the
+/// variables that are no outputs.
+#[derive(Clone, Copy, Debug)]
+struct StateValues {
+    x: States,
+    dx: States,
+}
+
 impl std::fmt::Debug for Instance {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Instance").field("name", &self.name).field("state", &self.state).finish()
     }
 }
 
-fn fresh_state() -> Snapshot {
+fn fresh_state(interface: Interface) -> Snapshot {
     let (params, dof) = start_params();
     Snapshot {
+        interface,
         phase: Phase::Instantiated,
         params,
         dof,
@@ -211,17 +335,18 @@ fn fresh_state() -> Snapshot {
         stop_time: None,
         last_successful_time: 0.0,
         simulation: None,
+        exchange: None,
     }
 }
 
 impl Instance {
-    pub fn new(name: &str, log: Box<dyn Log>, logging_on: bool) -> Instance {
+    pub fn new(name: &str, interface: Interface, log: Box<dyn Log>, logging_on: bool) -> Instance {
         Instance {
             name: name.to_owned(),
             log,
             logging_on,
             categories: [true; LOG_CATEGORIES.len()],
-            state: fresh_state(),
+            state: fresh_state(interface),
             cached_outputs: None,
         }
     }
@@ -255,12 +380,26 @@ impl Instance {
         self.log(Status::Fatal, Category::Error, &format!("{call}: internal error: {message}"));
     }
 
-    /// Checks the call against the phase table.
+    pub fn interface(&self) -> Interface {
+        self.state.interface
+    }
+
+    /// After initialization: parameters are fixed.
+    fn initialized(&self) -> bool {
+        self.state.simulation.is_some() || self.state.exchange.is_some()
+    }
+
+    /// Checks the call against the phase table of the instance's interface.
     pub fn check(&mut self, call: Call) -> CallResult<()> {
-        if call.allowed_in() & self.state.phase.bit() != 0 {
+        let interface = self.state.interface;
+        if call.allowed_in(interface) & self.state.phase.bit() != 0 {
             return Ok(());
         }
         let phase = self.state.phase;
+        if !call.belongs_to(interface) {
+            let message = format!("not a function of {}; this instance was instantiated for it", interface.name());
+            return Err(self.fail(call, &message));
+        }
         if phase == Phase::Fatal {
             self.log(Status::Error, Category::Error, &format!("{}: the instance is in the Fatal state", call.name()));
             return Err(Status::Error);
@@ -343,9 +482,18 @@ impl Instance {
             Err(reason) => return Err(self.fail(call, &format!("invalid parameters: {reason}"))),
         };
         let s = &mut self.state;
-        s.simulation = Some(Simulation::new(plant, s.start_time, s.tolerance, s.valve_command));
-        s.last_successful_time = s.start_time;
-        s.phase = Phase::StepComplete;
+        match s.interface {
+            Interface::CoSimulation => {
+                s.simulation = Some(Simulation::new(plant, s.start_time, s.tolerance, s.valve_command));
+                s.last_successful_time = s.start_time;
+                s.phase = Phase::StepComplete;
+            }
+            Interface::ModelExchange => {
+                let (hybrid, x) = Hybrid::new(plant, s.start_time, s.valve_command);
+                s.exchange = Some(Exchange { hybrid, t: s.start_time, x });
+                s.phase = Phase::EventMode;
+            }
+        }
         Ok(())
     }
 
@@ -357,7 +505,7 @@ impl Instance {
 
     pub fn reset(&mut self) -> CallResult<()> {
         self.check(Call::Reset)?;
-        self.state = fresh_state();
+        self.state = fresh_state(self.state.interface);
         self.cached_outputs = None;
         Ok(())
     }
@@ -388,6 +536,9 @@ impl Instance {
 
     /// Outputs at the current time (at the start state before initialization).
     fn outputs(&self) -> Result<Outputs, String> {
+        if let Some(e) = &self.state.exchange {
+            return Ok(e.hybrid.outputs(e.t, &e.x));
+        }
         match &self.state.simulation {
             Some(simulation) => Ok(simulation.outputs()),
             None => {
@@ -398,6 +549,23 @@ impl Instance {
         }
     }
 
+    /// States and derivatives at the current time (the start state before
+    /// initialization).
+    fn state_values(&self) -> Result<StateValues, String> {
+        let (hybrid, t, x) = match (&self.state.exchange, &self.state.simulation) {
+            (Some(e), _) => (e.hybrid, e.t, e.x),
+            (None, Some(simulation)) => {
+                let (hybrid, x) = simulation.hybrid_view();
+                (hybrid, simulation.time(), x)
+            }
+            (None, None) => {
+                let (hybrid, x) = Hybrid::new(self.plant()?, self.state.start_time, self.state.valve_command);
+                (hybrid, self.state.start_time, x)
+            }
+        };
+        Ok(StateValues { x, dx: hybrid.derivatives(t, &x) })
+    }
+
     /// Reads variables of one kind into `values` via `read`.
     fn get<T>(
         &mut self,
@@ -405,13 +573,22 @@ impl Instance {
         kind: Kind,
         vrs: &[u32],
         values: &mut [T],
-        read: fn(Slot, &Snapshot, &Outputs) -> T,
+        read: fn(Slot, &Snapshot, &Outputs, &StateValues) -> T,
     ) -> CallResult<()> {
         self.check(call)?;
         let mut outputs: Option<Outputs> = None;
+        let mut states: Option<StateValues> = None;
         for (vr, value) in vrs.iter().zip(values.iter_mut()) {
             let var = self.lookup(call, *vr, kind)?;
             let slot = slot(var);
+            if matches!(slot, Slot::State(_) | Slot::Derivative(_)) && states.is_none() {
+                match self.state_values() {
+                    Ok(values) => states = Some(values),
+                    Err(reason) => {
+                        return Err(self.fail(call, &format!("cannot compute {}: {reason}", Self::describe(var))))
+                    }
+                }
+            }
             if matches!(slot, Slot::RealOutput(_) | Slot::Engaged | Slot::Passes) && outputs.is_none() {
                 match self.cached_outputs.map_or_else(|| self.outputs(), Ok) {
                     Ok(o) => {
@@ -423,23 +600,31 @@ impl Instance {
                     }
                 }
             }
-            *value = read(slot, &self.state, outputs.as_ref().unwrap_or(&Outputs::default()));
+            let no_states = StateValues { x: [0.0; NX], dx: [0.0; NX] };
+            *value = read(
+                slot,
+                &self.state,
+                outputs.as_ref().unwrap_or(&Outputs::default()),
+                states.as_ref().unwrap_or(&no_states),
+            );
         }
         Ok(())
     }
 
     pub fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> CallResult<()> {
-        self.get(Call::GetReal, Kind::Real, vrs, values, |slot, state, outputs| match slot {
+        self.get(Call::GetReal, Kind::Real, vrs, values, |slot, state, outputs, states| match slot {
             Slot::RealParameter(field) => *field(&mut state.params.clone()),
             Slot::Calculated(compute) => compute(&state.params),
             Slot::ValveCommand => state.valve_command,
             Slot::RealOutput(read) => read(outputs),
+            Slot::State(i) => states.x[i],
+            Slot::Derivative(i) => states.dx[i],
             _ => unreachable!("kinds are checked by lookup"),
         })
     }
 
     pub fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> CallResult<()> {
-        self.get(Call::GetInteger, Kind::Integer, vrs, values, |slot, state, outputs| match slot {
+        self.get(Call::GetInteger, Kind::Integer, vrs, values, |slot, state, outputs, _| match slot {
             Slot::Dof => state.dof,
             Slot::IntegerParameter(field) => *field(&mut state.params.clone()),
             Slot::Passes => outputs.passes.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32,
@@ -448,7 +633,7 @@ impl Instance {
     }
 
     pub fn get_boolean(&mut self, vrs: &[u32], values: &mut [bool]) -> CallResult<()> {
-        self.get(Call::GetBoolean, Kind::Boolean, vrs, values, |slot, _, outputs| match slot {
+        self.get(Call::GetBoolean, Kind::Boolean, vrs, values, |slot, _, outputs, _| match slot {
             Slot::Engaged => outputs.engaged,
             _ => unreachable!("kinds are checked by lookup"),
         })
@@ -458,12 +643,23 @@ impl Instance {
     fn settable(&mut self, call: Call, var: Var) -> CallResult<()> {
         let info = var.info();
         match info.causality {
-            Causality::Parameter if self.state.phase == Phase::StepComplete => Err(self.fail(
+            Causality::Parameter if self.initialized() => Err(self.fail(
                 call,
                 &format!("{} is a fixed parameter and cannot be set after initialization", Self::describe(var)),
             )),
+            Causality::Input
+                if info.variability == Variability::Discrete && self.state.phase == Phase::ContinuousTimeMode =>
+            {
+                Err(self.fail(
+                    call,
+                    &format!(
+                        "{} is a discrete input: set it in Event Mode, not in Continuous-Time Mode",
+                        Self::describe(var)
+                    ),
+                ))
+            }
             Causality::Parameter | Causality::Input => Ok(()),
-            Causality::CalculatedParameter | Causality::Output => {
+            Causality::CalculatedParameter | Causality::Output | Causality::Local => {
                 Err(self.fail(call, &format!("{} is {:?} and cannot be set", Self::describe(var), info.causality)))
             }
         }
@@ -506,6 +702,9 @@ impl Instance {
         self.state.valve_command = clamped;
         if let Some(simulation) = &mut self.state.simulation {
             simulation.set_valve_command(clamped);
+        }
+        if let Some(e) = &mut self.state.exchange {
+            e.hybrid.set_valve_command(e.t, &e.x, clamped);
         }
         status
     }
@@ -642,8 +841,19 @@ impl Instance {
         Ok(self.state)
     }
 
+    /// Refuses a state of the other interface.
+    fn check_interface(&mut self, call: Call, snapshot: &Snapshot) -> CallResult<()> {
+        let (ours, theirs) = (self.state.interface, snapshot.interface);
+        if ours == theirs {
+            return Ok(());
+        }
+        let message = format!("the state is of a {} instance; this instance is {}", theirs.name(), ours.name());
+        Err(self.fail(call, &message))
+    }
+
     pub fn set_state(&mut self, snapshot: &Snapshot) -> CallResult<()> {
         self.check(Call::SetFmuState)?;
+        self.check_interface(Call::SetFmuState, snapshot)?;
         self.state = *snapshot;
         self.cached_outputs = None;
         Ok(())
@@ -662,7 +872,10 @@ impl Instance {
         let call = Call::DeSerializeFmuState;
         self.check(call)?;
         match state::decode(bytes) {
-            Ok(SavedState(snapshot)) => Ok(snapshot),
+            Ok(SavedState(snapshot)) => {
+                self.check_interface(call, &snapshot)?;
+                Ok(snapshot)
+            }
             Err(reason) => Err(self.fail(call, &format!("the serialized state is rejected: {reason}"))),
         }
     }

@@ -13,6 +13,7 @@
 pub mod codec;
 #[allow(unsafe_code)]
 pub mod ffi;
+pub mod hybrid;
 pub mod instance;
 pub mod model;
 pub mod simulation;

@@ -6,6 +6,7 @@
 use nalgebra::SVector;
 
 use crate::codec::{DecodeError, Reader, Writer};
+use crate::hybrid::{Hybrid, States};
 use crate::model::one_dof::OneDof;
 use crate::model::two_dof::TwoDof;
 use crate::model::{hydraulics::Valve, Dof, Mode, Outputs, Plant};
@@ -229,6 +230,16 @@ impl Simulation {
         each_variant!(&self.variant, run => run.outputs(t))
     }
 
+    /// The simulation at the communication time as a hybrid ODE: its
+    /// discrete state and continuous states in the Model Exchange layout.
+    pub fn hybrid_view(&self) -> (Hybrid, States) {
+        let t = self.t;
+        each_variant!(&self.variant, run => {
+            let (mode, y) = run.state_at(t);
+            Hybrid::of_model_state(*run.model.plant(), mode, t, y.as_slice())
+        })
+    }
+
     pub fn stats(&self) -> Stats {
         each_variant!(&self.variant, run => run.solver.stats())
     }
@@ -239,12 +250,12 @@ impl Simulation {
     }
 }
 
-fn encode_mode(w: &mut Writer, mode: &Mode) {
+pub(crate) fn encode_mode(w: &mut Writer, mode: &Mode) {
     w.i64(mode.zone);
     w.f64s(&[mode.valve.t0, mode.valve.u0, mode.valve.command]);
 }
 
-fn decode_mode(r: &mut Reader, plant: &Plant) -> Result<Mode, DecodeError> {
+pub(crate) fn decode_mode(r: &mut Reader, plant: &Plant) -> Result<Mode, DecodeError> {
     let zone = r.i64()?;
     let valve = Valve {
         t0: r.finite("valve segment start")?,

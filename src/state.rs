@@ -4,14 +4,16 @@
 //! handed back, so a bad byte string can never half-set an instance.
 
 use crate::codec::{checksum, DecodeError, Reader, Writer};
-use crate::instance::{Phase, Snapshot};
+use crate::hybrid::{Hybrid, NX};
+use crate::instance::{Exchange, Interface, Phase, Snapshot};
 use crate::model::{Dof, Params, Plant};
-use crate::simulation::Simulation;
+use crate::simulation::{decode_mode, encode_mode, Simulation};
 use crate::variables::GUID;
 
 const MAGIC: &[u8; 8] = b"ShConvSt";
 /// Raise when the layout changes; older states are then refused by name.
-pub const FORMAT_VERSION: u64 = 1;
+/// Version 2 added the interface and the Model Exchange state.
+pub const FORMAT_VERSION: u64 = 2;
 
 /// A snapshot on its way to or from bytes.
 #[derive(Clone, Copy, Debug)]
@@ -29,6 +31,8 @@ fn phase_of(code: i64) -> Result<Phase, DecodeError> {
         3 => Phase::StepFailed,
         4 => Phase::Terminated,
         5 => Phase::Error,
+        7 => Phase::EventMode,
+        8 => Phase::ContinuousTimeMode,
         _ => return Err(format!("unknown instance phase {code}")),
     })
 }
@@ -130,6 +134,10 @@ pub fn encode(state: &SavedState) -> Vec<u8> {
     w.u64(FORMAT_VERSION);
     w.u64(GUID.len() as u64);
     w.raw(GUID.as_bytes());
+    w.i64(match s.interface {
+        Interface::CoSimulation => 0,
+        Interface::ModelExchange => 1,
+    });
     w.i64(phase_code(s.phase));
     w.i64(i64::from(s.dof));
     encode_params(&mut w, &s.params);
@@ -140,6 +148,12 @@ pub fn encode(state: &SavedState) -> Vec<u8> {
     w.bool(s.simulation.is_some());
     if let Some(simulation) = &s.simulation {
         simulation.encode(&mut w);
+    }
+    w.bool(s.exchange.is_some());
+    if let Some(exchange) = &s.exchange {
+        w.f64(exchange.t);
+        w.f64s(&exchange.x);
+        encode_mode(&mut w, exchange.hybrid.mode());
     }
     let sum = checksum(&w.bytes);
     w.u64(sum);
@@ -165,6 +179,11 @@ pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
     if checksum(body) != stored_sum {
         return Err("checksum mismatch: the bytes are truncated or corrupted".into());
     }
+    let interface = match r.i64()? {
+        0 => Interface::CoSimulation,
+        1 => Interface::ModelExchange,
+        code => return Err(format!("unknown interface {code}")),
+    };
     let phase = phase_of(r.i64()?)?;
     let dof = i32::try_from(r.i64()?).map_err(|_| "dof out of range".to_string())?;
     let params = decode_params(&mut r)?;
@@ -178,25 +197,58 @@ pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
     if !((0.0..=1.0).contains(&valve_command) && tolerance > 0.0 && tolerance < 1.0) {
         return Err("valve_command or tolerance out of range".into());
     }
-    let simulation = if r.bool()? {
+    let plant = || -> Result<Plant, DecodeError> {
         let dof = match dof {
             1 => Dof::One,
             2 => Dof::Two,
             _ => return Err(format!("dof = {dof} must be 1 or 2")),
         };
-        let plant = Plant::new(params, dof).map_err(|e| format!("invalid parameters: {e}"))?;
-        Some(Simulation::decode(plant, &mut r)?)
+        Plant::new(params, dof).map_err(|e| format!("invalid parameters: {e}"))
+    };
+    let simulation = if r.bool()? { Some(Simulation::decode(plant()?, &mut r)?) } else { None };
+    let exchange = if r.bool()? {
+        let plant = plant()?;
+        let t = r.finite("time")?;
+        let mut x = [0.0; NX];
+        for v in x.iter_mut() {
+            *v = r.finite("continuous state")?;
+        }
+        let hybrid = Hybrid::with_mode(plant, decode_mode(&mut r, &plant)?);
+        Some(Exchange { hybrid, t, x })
     } else {
         None
     };
-    let initialized = matches!(phase, Phase::StepComplete | Phase::StepFailed | Phase::Terminated);
-    if initialized && simulation.is_none() {
-        return Err(format!("a state in phase {phase:?} must carry a simulation"));
+    let (co_simulation, model_exchange) = match interface {
+        Interface::CoSimulation => (true, false),
+        Interface::ModelExchange => (false, true),
+    };
+    let allowed = match interface {
+        Interface::CoSimulation => {
+            matches!(phase, Phase::Instantiated | Phase::InitializationMode | Phase::StepComplete | Phase::StepFailed)
+        }
+        Interface::ModelExchange => matches!(
+            phase,
+            Phase::Instantiated | Phase::InitializationMode | Phase::EventMode | Phase::ContinuousTimeMode
+        ),
+    };
+    if !(allowed || matches!(phase, Phase::Terminated | Phase::Error)) {
+        return Err(format!("phase {phase:?} does not exist in {}", interface.name()));
+    }
+    if (simulation.is_some() && !co_simulation) || (exchange.is_some() && !model_exchange) {
+        return Err("the state mixes the two interfaces".into());
+    }
+    let initialized = match interface {
+        Interface::CoSimulation => matches!(phase, Phase::StepComplete | Phase::StepFailed | Phase::Terminated),
+        Interface::ModelExchange => matches!(phase, Phase::EventMode | Phase::ContinuousTimeMode | Phase::Terminated),
+    };
+    if initialized && simulation.is_none() && exchange.is_none() {
+        return Err(format!("a state in phase {phase:?} must carry the model's state"));
     }
     if !r.is_empty() {
         return Err("trailing bytes after the state".into());
     }
     Ok(SavedState(Snapshot {
+        interface,
         phase,
         params,
         dof,
@@ -207,5 +259,6 @@ pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
         stop_time: has_stop.then_some(stop),
         last_successful_time,
         simulation,
+        exchange,
     }))
 }

@@ -2,6 +2,7 @@
 //! the description types it is made of, and how each variable reaches the
 //! model's parameters and outputs.
 
+use crate::hybrid;
 use crate::model::{Outputs, Params};
 
 /// FMI base type of a variable.
@@ -19,6 +20,7 @@ pub enum Causality {
     CalculatedParameter,
     Input,
     Output,
+    Local,
 }
 
 /// FMI variability, as far as this FMU uses it.
@@ -64,6 +66,10 @@ pub enum Slot {
     Calculated(fn(&Params) -> f64),
     ValveCommand,
     RealOutput(fn(&Outputs) -> f64),
+    /// A continuous state that is no output, by its place in the state vector.
+    State(usize),
+    /// The derivative of the continuous state at this place.
+    Derivative(usize),
     Engaged,
     Passes,
 }
@@ -137,8 +143,38 @@ pub fn slot(var: Var) -> Slot {
         Var::P_M => RealOutput(|o| o.p_m),
         Var::engaged => Engaged,
         Var::passes => Passes,
+        Var::shaft_twist => State(hybrid::TWIST),
+        Var::shaft_twist_rate => State(hybrid::TWIST_RATE),
+        Var::der_phi1 => Derivative(hybrid::PHI1),
+        Var::der_omega1 => Derivative(hybrid::OMEGA1),
+        Var::der_p1 => Derivative(hybrid::P1),
+        Var::der_p2 => Derivative(hybrid::P2),
+        Var::der_shaft_twist => Derivative(hybrid::TWIST),
+        Var::der_shaft_twist_rate => Derivative(hybrid::TWIST_RATE),
+        Var::der_valve_opening => Derivative(hybrid::SPOOL),
     }
 }
+
+/// The state vector of the model description is the engine's layout: the
+/// build fails when the XML's order or counts drift from it.
+const _: () = {
+    assert!(CONTINUOUS_STATES.len() == hybrid::NX);
+    assert!(NUMBER_OF_EVENT_INDICATORS == hybrid::NZ);
+    let layout = [
+        (Var::phi1, hybrid::PHI1),
+        (Var::omega1, hybrid::OMEGA1),
+        (Var::p1, hybrid::P1),
+        (Var::p2, hybrid::P2),
+        (Var::shaft_twist, hybrid::TWIST),
+        (Var::shaft_twist_rate, hybrid::TWIST_RATE),
+        (Var::valve_opening, hybrid::SPOOL),
+    ];
+    let mut i = 0;
+    while i < layout.len() {
+        assert!(CONTINUOUS_STATES[layout[i].1] as usize == layout[i].0 as usize);
+        i += 1;
+    }
+};
 
 /// Parameter values as the start values of the model description set them.
 pub fn start_params() -> (Params, i32) {
@@ -219,8 +255,17 @@ mod tests {
                     | (Slot::RealOutput(_), Kind::Real, Causality::Output)
                     | (Slot::Engaged, Kind::Boolean, Causality::Output)
                     | (Slot::Passes, Kind::Integer, Causality::Output)
+                    | (Slot::State(_) | Slot::Derivative(_), Kind::Real, Causality::Local)
             );
             assert!(ok, "{} is wired to the wrong kind of slot", info.name);
+        }
+    }
+
+    #[test]
+    fn each_derivative_slot_belongs_to_its_state() {
+        for (i, (state, derivative)) in CONTINUOUS_STATES.iter().zip(STATE_DERIVATIVES).enumerate() {
+            assert!(matches!(slot(derivative), Slot::Derivative(j) if j == i), "{}", derivative.info().name);
+            assert_eq!(derivative.info().name, format!("der({})", state.info().name));
         }
     }
 
