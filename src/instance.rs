@@ -56,26 +56,30 @@ pub enum Phase {
     ContinuousTimeMode,
 }
 
+/// A set of phases, one bit each.
+type Phases = u16;
+
 impl Phase {
-    const fn bit(self) -> u8 {
-        1 << self as u8
+    const fn bit(self) -> Phases {
+        1 << self as Phases
     }
 }
 
-const INSTANTIATED: u8 = Phase::Instantiated.bit();
-const INITIALIZATION: u8 = Phase::InitializationMode.bit();
-const STEP_COMPLETE: u8 = Phase::StepComplete.bit();
-const STEP_FAILED: u8 = Phase::StepFailed.bit();
-const TERMINATED: u8 = Phase::Terminated.bit();
-const ERROR: u8 = Phase::Error.bit();
-const EVENT: u8 = Phase::EventMode.bit();
-const CONTINUOUS: u8 = Phase::ContinuousTimeMode.bit();
+const INSTANTIATED: Phases = Phase::Instantiated.bit();
+const INITIALIZATION: Phases = Phase::InitializationMode.bit();
+const STEP_COMPLETE: Phases = Phase::StepComplete.bit();
+const STEP_FAILED: Phases = Phase::StepFailed.bit();
+const TERMINATED: Phases = Phase::Terminated.bit();
+const ERROR: Phases = Phase::Error.bit();
+const EVENT: Phases = Phase::EventMode.bit();
+const CONTINUOUS: Phases = Phase::ContinuousTimeMode.bit();
 /// Every phase but Fatal.
-const ALIVE: u8 = INSTANTIATED | INITIALIZATION | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR | EVENT | CONTINUOUS;
-const READABLE: u8 = INITIALIZATION | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
-const STATUS_QUERY: u8 = STEP_COMPLETE | STEP_FAILED | TERMINATED;
+const ALIVE: Phases =
+    INSTANTIATED | INITIALIZATION | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR | EVENT | CONTINUOUS;
+const READABLE: Phases = INITIALIZATION | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
+const STATUS_QUERY: Phases = STEP_COMPLETE | STEP_FAILED | TERMINATED;
 /// Model Exchange: where values can be read.
-const ME_READABLE: u8 = INITIALIZATION | EVENT | CONTINUOUS | TERMINATED | ERROR;
+const ME_READABLE: Phases = INITIALIZATION | EVENT | CONTINUOUS | TERMINATED | ERROR;
 
 /// The FMI functions an instance answers, with the phases each is allowed in
 /// (the table of FMI 2.0 §4.2.4, as in the Reference FMUs).
@@ -161,7 +165,7 @@ impl Call {
         }
     }
 
-    fn allowed_in(self, interface: Interface) -> u8 {
+    fn allowed_in(self, interface: Interface) -> Phases {
         match interface {
             Interface::CoSimulation => self.allowed_in_co_simulation(),
             Interface::ModelExchange => self.allowed_in_model_exchange(),
@@ -169,7 +173,7 @@ impl Call {
     }
 
     /// The Model Exchange table (FMI 2.0 §3.2.3); 0 for Co-Simulation calls.
-    fn allowed_in_model_exchange(self) -> u8 {
+    fn allowed_in_model_exchange(self) -> Phases {
         match self {
             Call::SetDebugLogging | Call::Reset => ALIVE,
             Call::SetupExperiment | Call::EnterInitializationMode => INSTANTIATED,
@@ -202,7 +206,7 @@ impl Call {
     }
 
     /// The Co-Simulation table (FMI 2.0 §4.2.4); 0 for Model Exchange calls.
-    fn allowed_in_co_simulation(self) -> u8 {
+    fn allowed_in_co_simulation(self) -> Phases {
         match self {
             Call::SetDebugLogging | Call::Reset => ALIVE,
             Call::SetupExperiment | Call::EnterInitializationMode => INSTANTIATED,

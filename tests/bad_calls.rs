@@ -76,11 +76,11 @@ fn instantiate_refuses_bad_arguments_with_null() {
         assert!(instantiate(empty.as_ptr(), co_simulation, guid.as_ptr(), &callbacks).is_null());
         assert!(instantiate(name.as_ptr(), co_simulation, null(), &callbacks).is_null());
         assert!(instantiate(name.as_ptr(), co_simulation, wrong_guid.as_ptr(), &callbacks).is_null());
-        assert!(instantiate(name.as_ptr(), fmi2Type_fmi2ModelExchange, guid.as_ptr(), &callbacks).is_null());
+        assert!(instantiate(name.as_ptr(), 7, guid.as_ptr(), &callbacks).is_null());
     }
     let lines = log_of("bad-instantiate");
     assert!(lines.iter().any(|l| l.contains("fmuGUID") && l.contains("00000000")), "{lines:?}");
-    assert!(lines.iter().any(|l| l.contains("co-simulation only")), "{lines:?}");
+    assert!(lines.iter().any(|l| l.contains("fmuType = 7 is neither")), "{lines:?}");
     assert!(log_of("ShellConveyor").iter().any(|l| l.contains("instanceName")));
 }
 
@@ -303,20 +303,6 @@ fn logging_uses_a_constant_format_and_categories_switch() {
 }
 
 /// A small deterministic generator, so failures reproduce.
-struct Random(u64);
-
-impl Random {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n
-    }
-}
-
 #[test]
 fn fuzz_deserialization_with_mutated_and_random_bytes() {
     let mut slave = Slave::initialised("fuzz-bytes", &[], &[("dof", 2)], 1e-6);

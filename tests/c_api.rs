@@ -8,7 +8,7 @@ use common::*;
 const FULL_DIRTY: [(&str, f64); 3] = [("m_conveyor", 591.0), ("F_N", 5886.0), ("f", 4250.0 / 5886.0)];
 
 #[test]
-fn every_fmi2_common_and_co_simulation_function_is_exported() {
+fn every_fmi2_function_of_both_interfaces_is_exported() {
     let lib = library();
     let found = [
         lib.fmi2GetTypesPlatform.is_ok(),
@@ -45,6 +45,16 @@ fn every_fmi2_common_and_co_simulation_function_is_exported() {
         lib.fmi2GetIntegerStatus.is_ok(),
         lib.fmi2GetBooleanStatus.is_ok(),
         lib.fmi2GetStringStatus.is_ok(),
+        lib.fmi2EnterEventMode.is_ok(),
+        lib.fmi2NewDiscreteStates.is_ok(),
+        lib.fmi2EnterContinuousTimeMode.is_ok(),
+        lib.fmi2CompletedIntegratorStep.is_ok(),
+        lib.fmi2SetTime.is_ok(),
+        lib.fmi2SetContinuousStates.is_ok(),
+        lib.fmi2GetDerivatives.is_ok(),
+        lib.fmi2GetEventIndicators.is_ok(),
+        lib.fmi2GetContinuousStates.is_ok(),
+        lib.fmi2GetNominalsOfContinuousStates.is_ok(),
     ];
     assert!(found.iter().all(|&f| f), "{found:?}");
     // SAFETY: functions without arguments returning static strings.

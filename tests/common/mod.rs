@@ -84,22 +84,22 @@ pub struct Slave {
 
 impl Slave {
     pub fn try_new(name: &str, guid: &str) -> Option<Slave> {
+        Slave::instantiate(name, guid, fmi2Type_fmi2CoSimulation)
+    }
+
+    /// A Model Exchange instance (the same struct drives both interfaces).
+    pub fn exchange(name: &str) -> Slave {
+        Slave::instantiate(name, GUID, fmi2Type_fmi2ModelExchange).expect("instantiate")
+    }
+
+    pub fn instantiate(name: &str, guid: &str, kind: fmi2Type) -> Option<Slave> {
         let lib = library();
         let callbacks = Box::new(callbacks());
         let name_c = CString::new(name).unwrap();
         let guid_c = CString::new(guid).unwrap();
         // SAFETY: valid strings and callbacks that outlive the instance.
-        let c = unsafe {
-            lib.fmi2Instantiate(
-                name_c.as_ptr(),
-                fmi2Type_fmi2CoSimulation,
-                guid_c.as_ptr(),
-                std::ptr::null(),
-                &*callbacks,
-                0,
-                0,
-            )
-        };
+        let c =
+            unsafe { lib.fmi2Instantiate(name_c.as_ptr(), kind, guid_c.as_ptr(), std::ptr::null(), &*callbacks, 0, 0) };
         (!c.is_null()).then(|| Slave { c, name: name.into(), lib, callbacks, time: 0.0 })
     }
 
@@ -109,7 +109,12 @@ impl Slave {
 
     /// Instantiated, parameters set, initialised at t = 0.
     pub fn initialised(name: &str, reals: &[(&str, f64)], integers: &[(&str, i32)], tolerance: f64) -> Slave {
-        let mut slave = Slave::new(name);
+        Slave::new(name).initialise(reals, integers, tolerance)
+    }
+
+    /// Sets parameters and initialises at t = 0 (Model Exchange: in Event Mode then).
+    pub fn initialise(self, reals: &[(&str, f64)], integers: &[(&str, i32)], tolerance: f64) -> Slave {
+        let mut slave = self;
         assert_eq!(slave.setup(tolerance), OK);
         // SAFETY: live instance.
         assert_eq!(unsafe { slave.lib.fmi2EnterInitializationMode(slave.c) }, OK);
@@ -237,4 +242,19 @@ pub fn main_outputs() -> Vec<u32> {
         .iter()
         .map(|n| vr(n))
         .collect()
+}
+
+/// A small deterministic generator (xorshift) for the fuzz tests.
+pub struct Random(pub u64);
+
+impl Random {
+    pub fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+    pub fn below(&mut self, n: u64) -> u64 {
+        self.next() % n
+    }
 }
