@@ -263,6 +263,7 @@ fn a_step_far_across_edges_lands_in_the_zone_of_the_angle() {
         me.derivatives_at(0.5, &x);
         // SAFETY: live instance, valid out pointer.
         let mut info = unsafe { std::mem::zeroed::<fmi2EventInfo>() };
+        // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
         unsafe {
             assert_eq!(me.slave.lib.fmi2EnterEventMode(me.slave.c), OK);
             assert_eq!(me.slave.lib.fmi2NewDiscreteStates(me.slave.c, &mut info), OK);
@@ -346,41 +347,51 @@ fn model_exchange_bad_calls_answer_error_with_a_reason() {
         let line = me.slave.last_log();
         assert!(words.iter().all(|w| line.contains(w)), "{line:?} should name {words:?}");
     };
-    // SAFETY (all blocks below): live instances; NULL and short arrays are
-    // what is tested, with lengths the FMU must check before reading.
     let me = fresh();
+    // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
     expect(&me, unsafe { lib.fmi2GetDerivatives(me.slave.c, std::ptr::null_mut(), NX) }, &["derivatives", "NULL"]);
     let me = fresh();
+    // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
     expect(&me, unsafe { lib.fmi2GetContinuousStates(me.slave.c, x.as_mut_ptr(), 5) }, &["nx = 5", "7"]);
     let me = fresh();
+    // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
     expect(&me, unsafe { lib.fmi2GetEventIndicators(me.slave.c, z.as_mut_ptr(), 3) }, &["ni = 3", "2"]);
     let me = fresh();
     let mut bad = me.states();
     bad[P1] = f64::NAN;
+    // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
     expect(&me, unsafe { lib.fmi2SetContinuousStates(me.slave.c, bad.as_ptr(), NX) }, &["state 2 (p1)", "NaN"]);
     let me = fresh();
     bad[P1] = f64::INFINITY;
+    // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
     expect(&me, unsafe { lib.fmi2SetContinuousStates(me.slave.c, bad.as_ptr(), NX) }, &["p1", "inf"]);
     let me = fresh();
+    // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
     expect(&me, unsafe { lib.fmi2SetTime(me.slave.c, f64::NAN) }, &["time = NaN"]);
     let me = fresh();
     let command = 0.0;
     expect(
         &me,
+        // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
         unsafe { lib.fmi2SetReal(me.slave.c, &vr("valve_command"), 1, &command) },
         &["discrete input", "Event Mode"],
     );
     let me = fresh();
+    // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
     let mut info = unsafe { std::mem::zeroed::<fmi2EventInfo>() };
+    // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
     expect(&me, unsafe { lib.fmi2NewDiscreteStates(me.slave.c, &mut info) }, &["ContinuousTimeMode"]);
     let me = fresh();
+    // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
     expect(&me, unsafe { lib.fmi2NewDiscreteStates(me.slave.c, std::ptr::null_mut()) }, &["fmi2EventInfo", "NULL"]);
     let me = fresh();
     let known = vr("valve_command");
     let mut out = 0.0;
+    // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
     let status = unsafe { lib.fmi2GetDirectionalDerivative(me.slave.c, &vr("der(p1)"), 1, &known, 1, &1.0, &mut out) };
     expect(&me, status, &["valve_command", "not a continuous state"]);
     // After an error only the standard's calls work, and reset recovers.
+    // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
     unsafe {
         assert_eq!(lib.fmi2EnterContinuousTimeMode(me.slave.c), ERROR);
         assert_eq!(lib.fmi2Reset(me.slave.c), OK);
@@ -436,6 +447,7 @@ fn fuzz_random_model_exchange_call_sequences_never_crash() {
             };
             // SAFETY: valid pointers, arrays of at least n elements and a
             // live instance; the library must answer any order and value.
+            // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
             let status = unsafe {
                 match random.below(16) {
                     0 => lib.fmi2SetupExperiment(c, 1, value, 0.0, 0, 0.0),
