@@ -99,12 +99,14 @@ class ConveyorFMU:
 
     def simulate(self, case: str, dof: int, output_interval: float = OUTPUT_INTERVAL,
                  stop_time: float = STOP_TIME, start_values: dict | None = None,
-                 tolerance: float | None = None) -> np.ndarray:
+                 tolerance: float | None = None, **fmpy_options) -> np.ndarray:
         """Run one load case; returns fmpy's structured array (time + all outputs).
 
         For co-simulation fmpy uses output_interval as the communication step;
         step_size is passed as well so the intent is explicit. `tolerance`
         (fmi2SetupExperiment) defaults to the FMU's DefaultExperiment.
+        Further options go to simulate_fmu, e.g. fmi_type='ModelExchange'
+        and solver='Euler' with step_size.
         """
         values = {"dof": dof, "valve_command": VALVE_COMMAND, **LOAD_CASES[case]}
         if start_values:
@@ -114,11 +116,11 @@ class ConveyorFMU:
             model_description=self.model_description,
             start_time=0.0,
             stop_time=stop_time,
-            step_size=output_interval,
             output_interval=output_interval,
             start_values=values,
             output=self.output_names,
             relative_tolerance=tolerance,
+            **{"step_size": output_interval, **fmpy_options},
         )
 
 

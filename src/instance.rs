@@ -309,6 +309,8 @@ pub struct Instance {
     /// Outputs at the current time, computed by the first getter after a
     /// change (importers read Reals, Integers and Booleans separately).
     cached_outputs: Option<Outputs>,
+    /// A discrete input was set in Continuous-Time Mode and said so.
+    discrete_input_warned: bool,
 }
 
 /// The model at the current time as states and derivatives, for the
@@ -352,6 +354,7 @@ impl Instance {
             categories: [true; LOG_CATEGORIES.len()],
             state: fresh_state(interface),
             cached_outputs: None,
+            discrete_input_warned: false,
         }
     }
 
@@ -651,17 +654,6 @@ impl Instance {
                 call,
                 &format!("{} is a fixed parameter and cannot be set after initialization", Self::describe(var)),
             )),
-            Causality::Input
-                if info.variability == Variability::Discrete && self.state.phase == Phase::ContinuousTimeMode =>
-            {
-                Err(self.fail(
-                    call,
-                    &format!(
-                        "{} is a discrete input: set it in Event Mode, not in Continuous-Time Mode",
-                        Self::describe(var)
-                    ),
-                ))
-            }
             Causality::Parameter | Causality::Input => Ok(()),
             Causality::CalculatedParameter | Causality::Output | Causality::Local => {
                 Err(self.fail(call, &format!("{} is {:?} and cannot be set", Self::describe(var), info.causality)))
@@ -679,6 +671,24 @@ impl Instance {
             self.settable(call, var)?;
             if !value.is_finite() {
                 return Err(self.fail(call, &format!("{} = {value} is not finite", Self::describe(var))));
+            }
+            if var.info().variability == Variability::Discrete && self.state.phase == Phase::ContinuousTimeMode {
+                // FMI 2.0 changes discrete inputs in Event Mode only. Some
+                // importers set every input at every evaluation, also at
+                // trial times of their root finder: such values are ignored
+                // (applying them would move the input event), with a warning.
+                if value != self.state.valve_command {
+                    status = status.max(Status::Warning);
+                    if !self.discrete_input_warned {
+                        self.discrete_input_warned = true;
+                        let message = format!(
+                            "fmi2SetReal: {} = {value} in Continuous-Time Mode is ignored: a discrete input takes effect when set in Event Mode (said once per instance)",
+                            Self::describe(var)
+                        );
+                        self.log(Status::Warning, Category::Warning, &message);
+                    }
+                }
+                continue;
             }
             match slot(var) {
                 Slot::RealParameter(field) => *field(&mut self.state.params) = value,

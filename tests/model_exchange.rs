@@ -368,19 +368,14 @@ fn model_exchange_bad_calls_answer_error_with_a_reason() {
     let me = fresh();
     // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
     expect(&me, unsafe { lib.fmi2SetTime(me.slave.c, f64::NAN) }, &["time = NaN"]);
-    let me = fresh();
-    let command = 0.0;
-    expect(
-        &me,
-        // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
-        unsafe { lib.fmi2SetReal(me.slave.c, &vr("valve_command"), 1, &command) },
-        &["discrete input", "Event Mode"],
-    );
-    let me = fresh();
-    // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
-    let mut info = unsafe { std::mem::zeroed::<fmi2EventInfo>() };
-    // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
-    expect(&me, unsafe { lib.fmi2NewDiscreteStates(me.slave.c, &mut info) }, &["ContinuousTimeMode"]);
+    // A discrete input changed in Continuous-Time Mode is ignored with a warning.
+    let mut me = fresh();
+    // SAFETY: live instance, one-element arrays.
+    let status = unsafe { lib.fmi2SetReal(me.slave.c, &vr("valve_command"), 1, &0.0) };
+    assert_eq!(status, WARNING);
+    assert!(me.slave.last_log().contains("is ignored: a discrete input takes effect when set in Event Mode"));
+    assert_eq!(me.slave.real("valve_command"), 1.0);
+    me.step(1e-3);
     let me = fresh();
     // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
     expect(&me, unsafe { lib.fmi2NewDiscreteStates(me.slave.c, std::ptr::null_mut()) }, &["fmi2EventInfo", "NULL"]);
