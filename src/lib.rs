@@ -1,11 +1,13 @@
-//! FMI 2.0 co-simulation FMU of the hydraulic drive of a shell conveyor with
-//! a Maltese cross (Geneva drive).
+//! FMI 2.0 FMU (Co-Simulation and Model Exchange) of the hydraulic drive of a
+//! shell conveyor with a Maltese cross (Geneva drive).
 //!
 //! Layers, from the C border inwards: [`ffi`] (the only module with
 //! `unsafe`: every `fmi2*` export, pointer checks, panic boundary),
-//! [`instance`] (FMI state machine, getters and setters, doStep, logging),
-//! [`state`] (serialized states), [`simulation`] (runs the model with the
-//! integrator, events), [`solver`] (RODAS4) and [`model`] (the physics).
+//! [`instance`] (FMI state machines, getters and setters, doStep, the Model
+//! Exchange calls, logging), [`state`] (serialized states), [`simulation`]
+//! (runs the model with the integrator, events; what Co-Simulation uses),
+//! [`hybrid`] (the model as a hybrid ODE; what Model Exchange uses),
+//! [`solver`] (RODAS4, DOPRI5) and [`model`] (the physics).
 //! The physics and the solver know nothing about FMI.
 
 #![deny(unsafe_code)]
