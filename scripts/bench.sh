@@ -26,4 +26,18 @@ for dof in (1, 2):
                      start_values=dict(case, dof=dof))
         samples.append(time.perf_counter() - start)
     print(f"| dof {dof} | {sorted(samples)[2] * 1e3:.0f} | see the table above |")
+print()
+print("| fmpy, full_dirty, 4 s, output every 1e-3 s | Co-Simulation [ms] | Model Exchange, CVODE rtol 1e-7 [ms] |")
+print("|---|---|---|")
+for dof in (1, 2):
+    medians = []
+    for kind, tolerance in (("CoSimulation", None), ("ModelExchange", 1e-7)):
+        samples = []
+        for _ in range(5):
+            start = time.perf_counter()
+            simulate_fmu(unzipped, model_description=md, fmi_type=kind, stop_time=4, output_interval=1e-3,
+                         relative_tolerance=tolerance, start_values=dict(case, dof=dof))
+            samples.append(time.perf_counter() - start)
+        medians.append(sorted(samples)[2] * 1e3)
+    print(f"| dof {dof} | {medians[0]:.0f} | {medians[1]:.0f} |")
 PY
