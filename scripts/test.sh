@@ -15,15 +15,21 @@ echo "== Rust tests (model, solver, C API)"
 cargo build --release --locked -p shell_conveyor
 cargo test --release --locked
 
-echo "== C API under valgrind (one lifecycle per model, saved states, leaks)"
-test_binary=$(cargo test --release --locked --test c_api --no-run --message-format=json 2>/dev/null |
-  .venv/bin/python -c 'import json, sys
+echo "== C API under valgrind (one lifecycle per model, saved states, leaks; Model Exchange bad calls)"
+test_binary() {
+  cargo test --release --locked --test "$1" --no-run --message-format=json 2>/dev/null |
+    .venv/bin/python -c 'import json, sys
 for line in sys.stdin:
     m = json.loads(line)
-    if m.get("reason") == "compiler-artifact" and m["target"]["name"] == "c_api" and m.get("executable"):
-        print(m["executable"])')
-valgrind -q --error-exitcode=1 --leak-check=full --show-possibly-lost=no --errors-for-leak-kinds=definite,indirect \
-  "$test_binary" --exact full_lifecycle_of_both_models --test-threads 1
+    if m.get("reason") == "compiler-artifact" and m["target"]["name"] == sys.argv[1] and m.get("executable"):
+        print(m["executable"])' "$1"
+}
+memcheck() {
+  valgrind -q --error-exitcode=1 --leak-check=full --show-possibly-lost=no --errors-for-leak-kinds=definite,indirect \
+    "$(test_binary "$1")" --exact "$2" --test-threads 1
+}
+memcheck c_api full_lifecycle_of_both_models
+memcheck model_exchange model_exchange_bad_calls_answer_error_with_a_reason
 
 echo "== FMU package and fmpy tests"
 bash scripts/build_fmu.sh
