@@ -166,29 +166,38 @@ impl Call {
     }
 
     fn allowed_in(self, interface: Interface) -> Phases {
-        match interface {
-            Interface::CoSimulation => self.allowed_in_co_simulation(),
-            Interface::ModelExchange => self.allowed_in_model_exchange(),
+        match (self.allowed_in_both(), interface) {
+            (Some(phases), _) => phases,
+            (None, Interface::CoSimulation) => self.allowed_in_co_simulation(),
+            (None, Interface::ModelExchange) => self.allowed_in_model_exchange(),
         }
     }
 
-    /// The Model Exchange table (FMI 2.0 §3.2.3); 0 for Co-Simulation calls.
-    fn allowed_in_model_exchange(self) -> Phases {
-        match self {
+    /// Calls whose phases are the same in both tables.
+    fn allowed_in_both(self) -> Option<Phases> {
+        Some(match self {
             Call::SetDebugLogging | Call::Reset => ALIVE,
             Call::SetupExperiment | Call::EnterInitializationMode => INSTANTIATED,
             Call::ExitInitializationMode => INITIALIZATION,
-            Call::Terminate => EVENT | CONTINUOUS,
-            Call::GetReal | Call::GetInteger | Call::GetBoolean | Call::GetString => ME_READABLE,
-            // Per variable: discrete inputs only in Event Mode (see `settable`).
-            Call::SetReal => INSTANTIATED | INITIALIZATION | EVENT | CONTINUOUS,
-            Call::SetInteger | Call::SetBoolean | Call::SetString => INSTANTIATED | INITIALIZATION | EVENT,
             Call::GetFmuState
             | Call::SetFmuState
             | Call::FreeFmuState
             | Call::SerializedFmuStateSize
             | Call::SerializeFmuState
             | Call::DeSerializeFmuState => ALIVE,
+            _ => return None,
+        })
+    }
+
+    /// The Model Exchange table (FMI 2.0 §3.2.3) beyond the common calls; 0
+    /// for Co-Simulation calls.
+    fn allowed_in_model_exchange(self) -> Phases {
+        match self {
+            Call::Terminate => EVENT | CONTINUOUS,
+            Call::GetReal | Call::GetInteger | Call::GetBoolean | Call::GetString => ME_READABLE,
+            // Per variable: discrete inputs only in Event Mode (see `settable`).
+            Call::SetReal => INSTANTIATED | INITIALIZATION | EVENT | CONTINUOUS,
+            Call::SetInteger | Call::SetBoolean | Call::SetString => INSTANTIATED | INITIALIZATION | EVENT,
             Call::GetDirectionalDerivative => ME_READABLE,
             Call::EnterEventMode => EVENT | CONTINUOUS,
             Call::NewDiscreteStates | Call::EnterContinuousTimeMode => EVENT,
@@ -202,25 +211,18 @@ impl Call {
             | Call::DoStep
             | Call::CancelStep
             | Call::GetStatus => 0,
+            _ => unreachable!("{self:?} is in the common table"),
         }
     }
 
-    /// The Co-Simulation table (FMI 2.0 §4.2.4); 0 for Model Exchange calls.
+    /// The Co-Simulation table (FMI 2.0 §4.2.4) beyond the common calls; 0
+    /// for Model Exchange calls.
     fn allowed_in_co_simulation(self) -> Phases {
         match self {
-            Call::SetDebugLogging | Call::Reset => ALIVE,
-            Call::SetupExperiment | Call::EnterInitializationMode => INSTANTIATED,
-            Call::ExitInitializationMode => INITIALIZATION,
             Call::Terminate => STEP_COMPLETE | STEP_FAILED,
             Call::GetReal | Call::GetInteger | Call::GetBoolean | Call::GetString => READABLE,
             Call::SetReal => INSTANTIATED | INITIALIZATION | STEP_COMPLETE,
             Call::SetInteger | Call::SetBoolean | Call::SetString => INSTANTIATED | INITIALIZATION | STEP_COMPLETE,
-            Call::GetFmuState
-            | Call::SetFmuState
-            | Call::FreeFmuState
-            | Call::SerializedFmuStateSize
-            | Call::SerializeFmuState
-            | Call::DeSerializeFmuState => ALIVE,
             Call::GetDirectionalDerivative => READABLE,
             Call::SetRealInputDerivatives => INSTANTIATED | INITIALIZATION | STEP_COMPLETE,
             Call::GetRealOutputDerivatives => STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR,
@@ -238,6 +240,7 @@ impl Call {
             | Call::GetEventIndicators
             | Call::GetContinuousStates
             | Call::GetNominalsOfContinuousStates => 0,
+            _ => unreachable!("{self:?} is in the common table"),
         }
     }
 
