@@ -12,7 +12,9 @@ Without them the tests fail; they do not skip.
 
 One load case per model, 0..4 s, communication step 1 ms, valve command 1:
 every Real output of both importers must agree with fmpy at every
-communication point to 1e-5 of the signal's range in fmpy's result.
+communication point to 1e-5 of the signal's range in fmpy's result. fmi-sim
+also runs the Model Exchange interface, with its forward Euler, against
+fmpy's Euler at the same step. (The fmi-rs probe drives Co-Simulation only.)
 """
 
 import csv
@@ -214,3 +216,43 @@ def test_fmi_sim_does_not_accept_dof_3_silently(fmi_sim, fmu_path, tmp_path):
     proc = run_fmi_sim(fmi_sim, fmu_path, tmp_path / "dof3.csv", values)
     assert "dof = 3 must be 1 or 2" in proc.stderr, f"no error about dof = 3 in the log:\n{proc.stderr}"
     assert proc.returncode != 0, f"fmi-sim exited 0 with dof = 3:\n{proc.stderr}"
+
+
+# --- Model Exchange --------------------------------------------------------------
+
+EULER_STEP = 1e-4
+
+
+def run_fmi_sim_model_exchange(binary: Path, fmu: Path, out: Path, values: dict) -> subprocess.CompletedProcess:
+    # fmi-sim integrates Model Exchange FMUs with forward Euler at --step.
+    cmd = [str(binary), "--model", str(fmu), "-o", str(out), "model-exchange",
+           "-s", "0", "-f", literal(STOP), "--step", literal(EULER_STEP), "--output-interval", literal(STEP)]
+    for name, value in values.items():
+        cmd += ["--init-values", f"{name}={literal(value)}"]
+    return subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                          env={**os.environ, **FMI_SIM_ENVIRONMENT}, timeout=300)
+
+
+def test_fmi_sim_model_exchange_agrees_with_fmpy_euler(fmi_sim, fmu_path, conveyor, tmp_path):
+    """Both importers' forward Euler at the same step: the same sequence of
+    model evaluations and events, so the same result; and the pass complete."""
+    dof, case = 1, "empty_clean"
+    out = tmp_path / "fmi-sim-me.csv"
+    proc = run_fmi_sim_model_exchange(fmi_sim, fmu_path, out, start_values(dof, case))
+    assert proc.returncode == 0 and out.is_file(), proc.stderr
+    columns = read_importer_csv(out)
+    reference = conveyor.simulate(case, dof, fmi_type="ModelExchange", solver="Euler", step_size=EULER_STEP)
+    # Compare at the output points; both also write samples at events (fmi-sim
+    # the value before and after): keep the last sample of each output point.
+    t, t_ref = columns["time"], np.asarray(reference["time"], dtype=float)
+    last = np.append(t[1:] != t[:-1], True) & (grid_index(t) >= 0)
+    last_ref = np.append(t_ref[1:] != t_ref[:-1], True) & (grid_index(t_ref) >= 0)
+    assert np.array_equal(t[last], t_ref[last_ref]), "the same output points"
+    for name in ("x_conv", "v_conv", "omega1", "p1", "p2"):
+        got = columns[name][last]
+        ref = np.asarray(reference[name], dtype=float)[last_ref]
+        error = float(np.max(np.abs(got - ref)) / np.ptp(ref))
+        print(f"fmi-sim model-exchange vs fmpy Euler, {name}: {error:.3g} of the range")
+        assert error <= 1e-9, f"{name}: {error:.3g}"
+    assert columns["passes"][-1] == 1
+    assert abs(columns["x_conv"][-1] - cc.x_step(conveyor.case_parameters(case, dof))) <= 1e-12
