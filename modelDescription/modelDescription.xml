@@ -110,8 +110,8 @@
       <Real unit="Pa" displayUnit="MPa" start="0.6e6"/>
     </ScalarVariable>
     <!-- 9 -->
-    <ScalarVariable name="pG_mean" valueReference="9" causality="parameter" variability="fixed" initial="exact"
-      description="Mean supply pressure">
+    <ScalarVariable name="pG_mean" valueReference="9" causality="input" variability="continuous"
+      description="Set pressure of the source (Fig. 23); the ripple pG_amp*sin(pG_omega*t) rides on it; must exceed pG_amp">
       <Real unit="Pa" displayUnit="MPa" start="4.6e6"/>
     </ScalarVariable>
     <!-- 10 -->
@@ -210,8 +210,8 @@
       <Real unit="kg" start="147.75"/>
     </ScalarVariable>
     <!-- 29 -->
-    <ScalarVariable name="F_N" valueReference="29" causality="parameter" variability="fixed" initial="exact"
-      description="Normal force in the conveyor guides">
+    <ScalarVariable name="F_N" valueReference="29" causality="input" variability="continuous"
+      description="Normal force in the conveyor guides, from the weight and the vehicle's inclination and vertical acceleration; F_N &lt; 0 is refused (fmi2Error)">
       <Real unit="N" start="1471.5"/>
     </ScalarVariable>
     <!-- 30 -->
@@ -255,13 +255,13 @@
       <Real unit="m" displayUnit="mm"/>
     </ScalarVariable>
     <!-- 38 -->
-    <ScalarVariable name="F_f" valueReference="105" causality="calculatedParameter" variability="fixed" initial="calculated"
-      description="Friction force in the conveyor guides, f*F_N">
+    <ScalarVariable name="F_f" valueReference="105" causality="output" variability="continuous" initial="calculated"
+      description="Friction force in the conveyor guides, f*F_N (follows the input F_N)">
       <Real unit="N"/>
     </ScalarVariable>
     <!-- 39 -->
     <ScalarVariable name="valve_command" valueReference="201" causality="input" variability="continuous"
-      description="Distributor command: 0 centre (supply blocked, lines to tank), 1 fully open; outside [0, 1] clamped with a warning">
+      description="Reversible 4/3 distributor: 1 forward fully open, -1 backward fully open, 0 centre (supply blocked, lines to tank); the spool follows at the rate 1/t_open; outside [-1, 1] clamped with a warning">
       <Real unit="1" start="1"/>
     </ScalarVariable>
     <!-- 40 -->
@@ -381,7 +381,7 @@
     </ScalarVariable>
     <!-- 63 -->
     <ScalarVariable name="valve_opening" valueReference="324" causality="output" variability="continuous" initial="calculated"
-      description="Spool opening u of the distributor (0 centre, 1 fully open)">
+      description="Spool opening u of the distributor (0 centre, 1 fully open forward, -1 fully open backward)">
       <Real unit="1"/>
     </ScalarVariable>
     <!-- 64 -->
@@ -399,9 +399,40 @@
       description="Roller passes completed since phi1 = 0 (conveyor pitches indexed)">
       <Integer/>
     </ScalarVariable>
+    <!-- 67 -->
+    <ScalarVariable name="i_hand" valueReference="34" causality="parameter" variability="fixed" initial="exact"
+      description="Gearing of the emergency hand crank, omega1/omega_hand">
+      <Real unit="1" start="4"/>
+    </ScalarVariable>
+    <!-- 68 -->
+    <ScalarVariable name="Q_G_max" valueReference="202" causality="input" variability="continuous"
+      description="Flow limit of the source (Fig. 23): the most it delivers through the valve; the start value 1 m3/s is no limit in practice">
+      <Real unit="m3/s" displayUnit="L/min" start="1.0"/>
+    </ScalarVariable>
+    <!-- 69 -->
+    <ScalarVariable name="M_hand" valueReference="203" causality="input" variability="continuous"
+      description="Torque the crew applies at the emergency hand crank (positive drives forwards); acts on the motor shaft as M_hand/i_hand">
+      <Real unit="N.m" start="0"/>
+    </ScalarVariable>
+    <!-- 70 -->
+    <ScalarVariable name="Q_G" valueReference="328" causality="output" variability="continuous" initial="calculated"
+      description="Flow the source delivers through the distributor (Q1 forward, -Q2 backward, 0 in the centre), without the anti-cavitation inflow">
+      <Real unit="m3/s" displayUnit="L/min"/>
+    </ScalarVariable>
+    <!-- 71 -->
+    <ScalarVariable name="omega_hand" valueReference="329" causality="output" variability="continuous" initial="calculated"
+      description="Speed of the hand crank, omega1/i_hand (the paper's omega6)">
+      <Real unit="rad/s" displayUnit="rpm"/>
+    </ScalarVariable>
+    <!-- 72 -->
+    <ScalarVariable name="P_hand" valueReference="330" causality="output" variability="continuous" initial="calculated"
+      description="Power the crew puts in at the crank, M_hand*omega_hand">
+      <Real unit="W"/>
+    </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
+      <Unknown index="38"/>
       <Unknown index="40"/>
       <Unknown index="41"/>
       <Unknown index="42"/>
@@ -429,6 +460,9 @@
       <Unknown index="64"/>
       <Unknown index="65"/>
       <Unknown index="66"/>
+      <Unknown index="70"/>
+      <Unknown index="71"/>
+      <Unknown index="72"/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="34"/>
@@ -463,6 +497,9 @@
       <Unknown index="64"/>
       <Unknown index="65"/>
       <Unknown index="66"/>
+      <Unknown index="70"/>
+      <Unknown index="71"/>
+      <Unknown index="72"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -3,11 +3,11 @@
 //! reference, the communication step, saved states, and logging. The
 //! `extern "C"` layer in `ffi` only converts pointers and calls in here.
 
-use crate::model::{Dof, Outputs, Params, Plant};
+use crate::model::{Dof, Inputs, Outputs, Params, Plant};
 use crate::simulation::{Event, Simulation};
 use crate::state::{self, SavedState};
 use crate::variables::{
-    slot, start_params, start_valve_command, Causality, Kind, Slot, Var, DEFAULT_TOLERANCE, LOG_CATEGORIES,
+    slot, start_inputs, start_params, Causality, Kind, Slot, Var, DEFAULT_TOLERANCE, LOG_CATEGORIES,
 };
 
 /// Status of a call, as FMI knows it.
@@ -171,7 +171,8 @@ pub struct Snapshot {
     pub phase: Phase,
     pub params: Params,
     pub dof: i32,
-    pub valve_command: f64,
+    /// The inputs as last set (the valve command clamped).
+    pub inputs: Inputs,
     pub clamp_warned: bool,
     pub tolerance: f64,
     pub start_time: f64,
@@ -204,7 +205,7 @@ fn fresh_state() -> Snapshot {
         phase: Phase::Instantiated,
         params,
         dof,
-        valve_command: start_valve_command(),
+        inputs: start_inputs(),
         clamp_warned: false,
         tolerance: DEFAULT_TOLERANCE,
         start_time: 0.0,
@@ -329,9 +330,14 @@ impl Instance {
         Ok(())
     }
 
+    /// The plant of the parameters, checked with the inputs' values (the
+    /// parameter set carries the start values of pG_mean and F_N).
     fn plant(&self) -> Result<Plant, String> {
         let dof = dof_of(self.state.dof).ok_or_else(|| format!("dof = {} must be 1 or 2", self.state.dof))?;
-        Plant::new(self.state.params, dof)
+        let inputs = self.state.inputs;
+        let params = Params { pg_mean: inputs.pg_mean, f_n: inputs.f_n, ..self.state.params };
+        inputs.validate(&params)?;
+        Plant::new(params, dof)
     }
 
     pub fn exit_initialization_mode(&mut self) -> CallResult<()> {
@@ -343,7 +349,7 @@ impl Instance {
             Err(reason) => return Err(self.fail(call, &format!("invalid parameters: {reason}"))),
         };
         let s = &mut self.state;
-        s.simulation = Some(Simulation::new(plant, s.start_time, s.tolerance, s.valve_command));
+        s.simulation = Some(Simulation::with_inputs(plant, s.start_time, s.tolerance, s.inputs));
         s.last_successful_time = s.start_time;
         s.phase = Phase::StepComplete;
         Ok(())
@@ -392,7 +398,7 @@ impl Instance {
             Some(simulation) => Ok(simulation.outputs()),
             None => {
                 let plant = self.plant()?;
-                Ok(Simulation::new(plant, self.state.start_time, self.state.tolerance, self.state.valve_command)
+                Ok(Simulation::with_inputs(plant, self.state.start_time, self.state.tolerance, self.state.inputs)
                     .outputs())
             }
         }
@@ -432,7 +438,8 @@ impl Instance {
         self.get(Call::GetReal, Kind::Real, vrs, values, |slot, state, outputs| match slot {
             Slot::RealParameter(field) => *field(&mut state.params.clone()),
             Slot::Calculated(compute) => compute(&state.params),
-            Slot::ValveCommand => state.valve_command,
+            Slot::ValveCommand => state.inputs.valve_command,
+            Slot::Input(field) => *field(&mut state.inputs.clone()),
             Slot::RealOutput(read) => read(outputs),
             _ => unreachable!("kinds are checked by lookup"),
         })
@@ -483,14 +490,30 @@ impl Instance {
             match slot(var) {
                 Slot::RealParameter(field) => *field(&mut self.state.params) = value,
                 Slot::ValveCommand => status = status.max(self.set_valve_command(value)),
-                _ => unreachable!("settable and lookup admit only real parameters and the input"),
+                Slot::Input(field) => {
+                    let mut inputs = self.state.inputs;
+                    *field(&mut inputs) = value;
+                    if let Err(reason) = inputs.validate(&self.state.params) {
+                        return Err(self.fail(call, &format!("{}: {reason}", Self::describe(var))));
+                    }
+                    self.apply_inputs(inputs);
+                }
+                _ => unreachable!("settable and lookup admit only real parameters and inputs"),
             }
         }
         Ok(status)
     }
 
+    /// Stores the inputs and hands them to the simulation, if there is one.
+    fn apply_inputs(&mut self, inputs: Inputs) {
+        self.state.inputs = inputs;
+        if let Some(simulation) = &mut self.state.simulation {
+            simulation.set_inputs(inputs);
+        }
+    }
+
     fn set_valve_command(&mut self, value: f64) -> Status {
-        let clamped = value.clamp(0.0, 1.0);
+        let clamped = value.clamp(-1.0, 1.0);
         let mut status = Status::Ok;
         if clamped != value {
             status = Status::Warning;
@@ -499,14 +522,11 @@ impl Instance {
                 self.log(
                     Status::Warning,
                     Category::Warning,
-                    &format!("valve_command = {value} is outside [0, 1] and is clamped to {clamped} (said once per instance)"),
+                    &format!("valve_command = {value} is outside [-1, 1] and is clamped to {clamped} (said once per instance)"),
                 );
             }
         }
-        self.state.valve_command = clamped;
-        if let Some(simulation) = &mut self.state.simulation {
-            simulation.set_valve_command(clamped);
-        }
+        self.apply_inputs(Inputs { valve_command: clamped, ..self.state.inputs });
         status
     }
 
@@ -678,5 +698,11 @@ fn describe_event(event: Event) -> String {
         }
         Event::ValveAtRest { t, centred: true, .. } => format!("t = {t:.9} s: the spool is centred (supply blocked)"),
         Event::ValveAtRest { t, opening, .. } => format!("t = {t:.9} s: the spool rests at opening {opening}"),
+        Event::ValveCrossesCentre { t, backward: true } => {
+            format!("t = {t:.9} s: the spool passes the centre, the supply now feeds line 2 (backwards)")
+        }
+        Event::ValveCrossesCentre { t, backward: false } => {
+            format!("t = {t:.9} s: the spool passes the centre, the supply now feeds line 1 (forwards)")
+        }
     }
 }

@@ -1,14 +1,15 @@
 //! Couples a model to the integrator: runs ahead of the communication time,
-//! handles the cross's zone edges (state events) and the spool's kinks (time
-//! events), and answers outputs at the communication time from the dense
-//! output. The whole simulation is a `Copy` value: saving it is exact.
+//! handles the cross's zone edges (state events) and the spool's kinks and
+//! centre crossings (time events), takes new inputs, and answers outputs at
+//! the communication time from the dense output. The whole simulation is a
+//! `Copy` value: saving it is exact.
 
 use nalgebra::SVector;
 
 use crate::codec::{DecodeError, Reader, Writer};
 use crate::model::one_dof::OneDof;
 use crate::model::two_dof::TwoDof;
-use crate::model::{hydraulics::Valve, Dof, Mode, Outputs, Plant};
+use crate::model::{hydraulics::Valve, Dof, Inputs, Mode, Outputs, Plant};
 use crate::solver::{Dopri5, Integrator, OdeSystem, Rodas4, SolverError, Stats, StepEnd};
 
 /// Steps one call of [`Simulation::advance_to`] may take before it gives up.
@@ -21,6 +22,8 @@ pub enum Event {
     Zone { t: f64, engaged: bool, passes: i64 },
     /// The spool reached its command.
     ValveAtRest { t: f64, opening: f64, centred: bool },
+    /// The spool passed the centre: the supply now feeds the other line.
+    ValveCrossesCentre { t: f64, backward: bool },
 }
 
 /// Why a simulation could not advance.
@@ -52,6 +55,7 @@ trait Conveyor<const N: usize>: OdeSystem<N> + Copy {
     fn mode(&self) -> Mode;
     fn set_mode(&mut self, mode: Mode);
     fn plant(&self) -> &Plant;
+    fn plant_mut(&mut self) -> &mut Plant;
     fn phi(y: &SVector<f64, N>) -> f64;
     fn set_phi(y: &mut SVector<f64, N>, phi: f64);
     fn outputs(&self, t: f64, y: &SVector<f64, N>) -> Outputs;
@@ -68,6 +72,9 @@ macro_rules! conveyor_impl {
             }
             fn plant(&self) -> &Plant {
                 &self.plant
+            }
+            fn plant_mut(&mut self) -> &mut Plant {
+                &mut self.plant
             }
             fn phi(y: &SVector<f64, $n>) -> f64 {
                 <$model>::phi(y)
@@ -136,26 +143,34 @@ impl<M: Conveyor<N>, I: Integrator<N>, const N: usize> Run<M, I, N> {
                     passes: self.model.plant().cross.passes(zone),
                 });
             } else if t == t_kink {
-                let valve = mode.valve.at_rest(t_open);
+                let valve = mode.valve.after_kink(t_open);
                 self.model.set_mode(Mode { valve, ..mode });
                 self.solver.jump(*self.solver.y());
-                on_event(Event::ValveAtRest { t, opening: valve.u0, centred: valve.is_centred() });
+                on_event(if valve.is_moving() {
+                    Event::ValveCrossesCentre { t, backward: valve.command < 0.0 }
+                } else {
+                    Event::ValveAtRest { t, opening: valve.u0, centred: valve.is_centred() }
+                });
             }
         }
         Ok(())
     }
 
-    /// Changes the valve command at time t (inside the last step): the
-    /// integrator goes back to t and continues from the interpolated state.
-    fn set_valve_command(&mut self, t: f64, command: f64) {
-        let (mode, y) = self.state_at(t);
-        if mode.valve.command == command {
+    /// Applies new inputs at time t (inside the last step). If any differs,
+    /// the integrator goes back to t and continues from the interpolated
+    /// state; a new valve command starts a new spool segment from the
+    /// opening at t.
+    fn set_inputs(&mut self, t: f64, inputs: Inputs) {
+        let (mut mode, y) = self.state_at(t);
+        let current = Inputs { valve_command: mode.valve.command, ..self.model.plant().inputs };
+        if current == inputs {
             return;
         }
-        let t_open = self.model.plant().params.t_open;
-        let (u, _) = mode.valve.opening(t, t_open);
-        let valve = Valve { t0: t, u0: u, command };
-        let mode = Mode { valve, ..mode };
+        if mode.valve.command != inputs.valve_command {
+            let (u, _) = mode.valve.opening(t, self.model.plant().params.t_open);
+            mode.valve = Valve { t0: t, u0: u, command: inputs.valve_command };
+        }
+        self.model.plant_mut().set_inputs(inputs);
         self.model.set_mode(mode);
         self.step_mode = mode;
         self.solver.restart(t, y);
@@ -196,9 +211,16 @@ macro_rules! each_variant {
 }
 
 impl Simulation {
-    /// Starts at rest (phi1 = omega1 = p1 = p2 = 0, spool closed) at time t0.
+    /// Starts at rest (phi1 = omega1 = p1 = p2 = 0, spool closed) at time t0
+    /// with the plant's inputs but the given valve command.
     pub fn new(plant: Plant, t0: f64, rtol: f64, valve_command: f64) -> Self {
-        let valve = Valve { t0, u0: 0.0, command: valve_command };
+        Self::with_inputs(plant, t0, rtol, Inputs { valve_command, ..plant.inputs })
+    }
+
+    /// Starts at rest at time t0 with the given inputs (validated by the caller).
+    pub fn with_inputs(mut plant: Plant, t0: f64, rtol: f64, inputs: Inputs) -> Self {
+        plant.set_inputs(inputs);
+        let valve = Valve { t0, u0: 0.0, command: inputs.valve_command };
         let mode = plant.mode_at(0.0, valve);
         let variant = match plant.dof {
             Dof::One => Variant::One(Run::new(OneDof { plant, mode }, OneDof::initial_state(), t0, rtol)),
@@ -211,10 +233,23 @@ impl Simulation {
         self.t
     }
 
+    /// Applies new inputs from the current time on; the integrator restarts
+    /// at the current time only if something changed.
+    pub fn set_inputs(&mut self, inputs: Inputs) {
+        let t = self.t;
+        each_variant!(&mut self.variant, run => run.set_inputs(t, inputs))
+    }
+
+    /// The inputs in force.
+    pub fn inputs(&self) -> Inputs {
+        each_variant!(&self.variant, run => {
+            Inputs { valve_command: run.model.mode().valve.command, ..run.model.plant().inputs }
+        })
+    }
+
     /// Applies a new valve command from the current time on.
     pub fn set_valve_command(&mut self, command: f64) {
-        let t = self.t;
-        each_variant!(&mut self.variant, run => run.set_valve_command(t, command))
+        self.set_inputs(Inputs { valve_command: command, ..self.inputs() })
     }
 
     /// Advances the communication time to t_end.
@@ -251,7 +286,7 @@ fn decode_mode(r: &mut Reader, plant: &Plant) -> Result<Mode, DecodeError> {
         u0: r.finite("spool opening")?,
         command: r.finite("valve command")?,
     };
-    let in_range = |u: f64| (0.0..=1.0).contains(&u);
+    let in_range = |u: f64| (-1.0..=1.0).contains(&u);
     if !(in_range(valve.u0) && in_range(valve.command)) || zone.unsigned_abs() > 1 << 40 {
         return Err("the discrete state is out of range".into());
     }
@@ -261,12 +296,23 @@ fn decode_mode(r: &mut Reader, plant: &Plant) -> Result<Mode, DecodeError> {
 
 impl<M: Conveyor<N>, I: Integrator<N>, const N: usize> Run<M, I, N> {
     fn encode(&self, w: &mut Writer) {
+        let inputs = self.model.plant().inputs;
+        w.f64s(&[inputs.valve_command, inputs.pg_mean, inputs.q_g_max, inputs.m_hand, inputs.f_n]);
         encode_mode(w, &self.model.mode());
         encode_mode(w, &self.step_mode);
         self.solver.encode(w);
     }
 
     fn decode(mut model: M, r: &mut Reader) -> Result<Self, DecodeError> {
+        let inputs = Inputs {
+            valve_command: r.finite("valve_command")?,
+            pg_mean: r.finite("pG_mean")?,
+            q_g_max: r.finite("Q_G_max")?,
+            m_hand: r.finite("M_hand")?,
+            f_n: r.finite("F_N")?,
+        };
+        inputs.validate(&model.plant().params).map_err(|e| format!("the simulation's inputs: {e}"))?;
+        model.plant_mut().set_inputs(inputs);
         let plant = *model.plant();
         model.set_mode(decode_mode(r, &plant)?);
         let step_mode = decode_mode(r, &plant)?;

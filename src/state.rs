@@ -5,13 +5,15 @@
 
 use crate::codec::{checksum, DecodeError, Reader, Writer};
 use crate::instance::{Phase, Snapshot};
-use crate::model::{Dof, Params, Plant};
+use crate::model::{Dof, Inputs, Params, Plant};
 use crate::simulation::Simulation;
 use crate::variables::GUID;
 
 const MAGIC: &[u8; 8] = b"ShConvSt";
 /// Raise when the layout changes; older states are then refused by name.
-pub const FORMAT_VERSION: u64 = 1;
+/// Version 2: the continuous inputs (valve_command in [−1, 1], pG_mean,
+/// Q_G_max, M_hand, F_N) and the parameter i_hand.
+pub const FORMAT_VERSION: u64 = 2;
 
 /// A snapshot on its way to or from bytes.
 #[derive(Clone, Copy, Debug)]
@@ -69,6 +71,7 @@ fn encode_params(w: &mut Writer, p: &Params) {
         p.v_eps,
         p.k_t,
         p.b_t,
+        p.i_hand,
     ]);
 }
 
@@ -80,13 +83,13 @@ fn decode_params(r: &mut Reader) -> Result<Params, DecodeError> {
     let integer = |v: i64| i32::try_from(v).map_err(|_| format!("integer parameter {v} out of range"));
     let n_slots = integer(r.i64()?)?;
     let n_rollers = integer(r.i64()?)?;
-    let mut tail = [0.0; 13];
+    let mut tail = [0.0; 14];
     for v in tail.iter_mut() {
         *v = r.f64()?;
     }
     let [v_g, b_d, c1, c2, z1, z2, p0, pg_mean, pg_amp, pg_omega, r1_closed, r1_open, r2_closed, r2_open, t_open, dp_lam, g_cav] =
         head;
-    let [alpha0, i13, i_out, r10, i_m1, i_a, i_gears2, m_conveyor, f_n, f, v_eps, k_t, b_t] = tail;
+    let [alpha0, i13, i_out, r10, i_m1, i_a, i_gears2, m_conveyor, f_n, f, v_eps, k_t, b_t, i_hand] = tail;
     Ok(Params {
         v_g,
         b_d,
@@ -120,6 +123,7 @@ fn decode_params(r: &mut Reader) -> Result<Params, DecodeError> {
         v_eps,
         k_t,
         b_t,
+        i_hand,
     })
 }
 
@@ -133,7 +137,9 @@ pub fn encode(state: &SavedState) -> Vec<u8> {
     w.i64(phase_code(s.phase));
     w.i64(i64::from(s.dof));
     encode_params(&mut w, &s.params);
-    w.f64s(&[s.valve_command, s.tolerance, s.start_time, s.last_successful_time]);
+    let i = &s.inputs;
+    w.f64s(&[i.valve_command, i.pg_mean, i.q_g_max, i.m_hand, i.f_n]);
+    w.f64s(&[s.tolerance, s.start_time, s.last_successful_time]);
     w.bool(s.clamp_warned);
     w.bool(s.stop_time.is_some());
     w.f64(s.stop_time.unwrap_or(0.0));
@@ -155,7 +161,9 @@ pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
     r.raw(MAGIC.len())?;
     let version = r.u64()?;
     if version != FORMAT_VERSION {
-        return Err(format!("format version {version}, this FMU reads version {FORMAT_VERSION}"));
+        return Err(format!(
+            "format version {version}, this FMU reads version {FORMAT_VERSION} only (states of other versions of the FMU cannot be restored)"
+        ));
     }
     let guid_len = r.u64()?;
     if guid_len != GUID.len() as u64 || r.raw(GUID.len())? != GUID.as_bytes() {
@@ -168,16 +176,23 @@ pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
     let phase = phase_of(r.i64()?)?;
     let dof = i32::try_from(r.i64()?).map_err(|_| "dof out of range".to_string())?;
     let params = decode_params(&mut r)?;
-    let valve_command = r.finite("valve_command")?;
+    let inputs = Inputs {
+        valve_command: r.finite("valve_command")?,
+        pg_mean: r.finite("pG_mean")?,
+        q_g_max: r.finite("Q_G_max")?,
+        m_hand: r.finite("M_hand")?,
+        f_n: r.finite("F_N")?,
+    };
     let tolerance = r.finite("tolerance")?;
     let start_time = r.finite("start time")?;
     let last_successful_time = r.finite("last successful time")?;
     let clamp_warned = r.bool()?;
     let has_stop = r.bool()?;
     let stop = r.finite("stop time")?;
-    if !((0.0..=1.0).contains(&valve_command) && tolerance > 0.0 && tolerance < 1.0) {
-        return Err("valve_command or tolerance out of range".into());
+    if !(tolerance > 0.0 && tolerance < 1.0) {
+        return Err("tolerance out of range".into());
     }
+    inputs.validate(&params).map_err(|e| format!("inputs out of range: {e}"))?;
     let simulation = if r.bool()? {
         let dof = match dof {
             1 => Dof::One,
@@ -200,7 +215,7 @@ pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
         phase,
         params,
         dof,
-        valve_command,
+        inputs,
         clamp_warned,
         tolerance,
         start_time,

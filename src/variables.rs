@@ -2,7 +2,7 @@
 //! the description types it is made of, and how each variable reaches the
 //! model's parameters and outputs.
 
-use crate::model::{Outputs, Params};
+use crate::model::{Inputs, Outputs, Params};
 
 /// FMI base type of a variable.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -62,7 +62,10 @@ pub enum Slot {
     IntegerParameter(fn(&mut Params) -> &mut i32),
     RealParameter(fn(&mut Params) -> &mut f64),
     Calculated(fn(&Params) -> f64),
+    /// The distributor command (clamped to [−1, 1] when set).
     ValveCommand,
+    /// Any other continuous input.
+    Input(fn(&mut Inputs) -> &mut f64),
     RealOutput(fn(&Outputs) -> f64),
     Engaged,
     Passes,
@@ -79,7 +82,7 @@ pub fn slot(var: Var) -> Slot {
         Var::Z1 => RealParameter(|p| &mut p.z1),
         Var::Z2 => RealParameter(|p| &mut p.z2),
         Var::p0 => RealParameter(|p| &mut p.p0),
-        Var::pG_mean => RealParameter(|p| &mut p.pg_mean),
+        Var::pG_mean => Input(|i| &mut i.pg_mean),
         Var::pG_amp => RealParameter(|p| &mut p.pg_amp),
         Var::pG_omega => RealParameter(|p| &mut p.pg_omega),
         Var::R1_closed => RealParameter(|p| &mut p.r1_closed),
@@ -99,7 +102,7 @@ pub fn slot(var: Var) -> Slot {
         Var::I_a => RealParameter(|p| &mut p.i_a),
         Var::I_gears2 => RealParameter(|p| &mut p.i_gears2),
         Var::m_conveyor => RealParameter(|p| &mut p.m_conveyor),
-        Var::F_N => RealParameter(|p| &mut p.f_n),
+        Var::F_N => Input(|i| &mut i.f_n),
         Var::f => RealParameter(|p| &mut p.f),
         Var::v_eps => RealParameter(|p| &mut p.v_eps),
         Var::k_t => RealParameter(|p| &mut p.k_t),
@@ -108,7 +111,7 @@ pub fn slot(var: Var) -> Slot {
         Var::i_const => Calculated(Params::i_const),
         Var::I_M2 => Calculated(Params::i_m2),
         Var::x_step => Calculated(Params::x_step),
-        Var::F_f => Calculated(Params::f_f),
+        Var::F_f => RealOutput(|o| o.f_f),
         Var::valve_command => ValveCommand,
         Var::x_conv => RealOutput(|o| o.x_conv),
         Var::v_conv => RealOutput(|o| o.v_conv),
@@ -137,6 +140,12 @@ pub fn slot(var: Var) -> Slot {
         Var::P_M => RealOutput(|o| o.p_m),
         Var::engaged => Engaged,
         Var::passes => Passes,
+        Var::i_hand => RealParameter(|p| &mut p.i_hand),
+        Var::Q_G_max => Input(|i| &mut i.q_g_max),
+        Var::M_hand => Input(|i| &mut i.m_hand),
+        Var::Q_G => RealOutput(|o| o.q_g),
+        Var::omega_hand => RealOutput(|o| o.omega_hand),
+        Var::P_hand => RealOutput(|o| o.p_hand),
     }
 }
 
@@ -175,6 +184,7 @@ pub fn start_params() -> (Params, i32) {
         v_eps: 0.0,
         k_t: 0.0,
         b_t: 0.0,
+        i_hand: 0.0,
     };
     let mut dof = 0;
     for info in VARIABLES.iter() {
@@ -186,7 +196,26 @@ pub fn start_params() -> (Params, i32) {
             _ => {}
         }
     }
+    // The start values of the inputs pG_mean and F_N are the parameter set's.
+    let inputs = start_inputs_with(Inputs::paper(&params));
+    params.pg_mean = inputs.pg_mean;
+    params.f_n = inputs.f_n;
     (params, dof)
+}
+
+fn start_inputs_with(mut inputs: Inputs) -> Inputs {
+    inputs.valve_command = start_valve_command();
+    for info in VARIABLES.iter() {
+        if let (Some(start), Slot::Input(field)) = (info.start, slot(info.var)) {
+            *field(&mut inputs) = start;
+        }
+    }
+    inputs
+}
+
+/// The inputs' start values.
+pub fn start_inputs() -> Inputs {
+    start_inputs_with(Inputs::paper(&start_params().0))
 }
 
 /// The valve command's start value.
@@ -215,7 +244,7 @@ mod tests {
                 (Slot::Dof | Slot::IntegerParameter(_), Kind::Integer, Causality::Parameter)
                     | (Slot::RealParameter(_), Kind::Real, Causality::Parameter)
                     | (Slot::Calculated(_), Kind::Real, Causality::CalculatedParameter)
-                    | (Slot::ValveCommand, Kind::Real, Causality::Input)
+                    | (Slot::ValveCommand | Slot::Input(_), Kind::Real, Causality::Input)
                     | (Slot::RealOutput(_), Kind::Real, Causality::Output)
                     | (Slot::Engaged, Kind::Boolean, Causality::Output)
                     | (Slot::Passes, Kind::Integer, Causality::Output)

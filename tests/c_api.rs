@@ -124,7 +124,7 @@ fn variable_communication_steps_and_input_changes() {
     // Out of range: clamped, warned once, not silent.
     assert_eq!(slave.set_real("valve_command", 1.5), WARNING);
     assert_eq!(slave.set_real("valve_command", -3.0), WARNING);
-    assert_eq!(slave.real("valve_command"), 0.0);
+    assert_eq!(slave.real("valve_command"), -1.0);
     let warnings = slave.log().iter().filter(|m| m.contains("clamped")).count();
     assert_eq!(warnings, 1);
 }

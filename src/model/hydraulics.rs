@@ -1,6 +1,7 @@
-//! Hydraulic circuit (paper eqs. 13–18) and the distributor spool (model documentation §2.5).
+//! Hydraulic circuit (paper eqs. 13–18), the reversible distributor spool
+//! and the source's flow limit (model documentation §2.5, §2.8).
 
-use super::Params;
+use super::{Inputs, Params};
 
 /// Flow through an orifice of resistance `r` at pressure drop `dp`,
 /// Q = sgn(dp)·sqrt(|dp|/r), with an odd cubic inside |dp| < dp_lam that
@@ -35,15 +36,46 @@ pub fn cavitation_inflow(p: f64, g: f64) -> (f64, f64) {
     }
 }
 
-/// Supply pressure pG(t) and its time derivative (eq. 18).
-pub fn supply_pressure(params: &Params, t: f64) -> (f64, f64) {
+/// Relative half-width of the band in which the source's flow limit
+/// min(Q, Q_max) is rounded off (a quadratic, C¹): below Q_max·(1 − band) the
+/// flow is untouched, above Q_max·(1 + band) it is Q_max.
+pub const FLOW_LIMIT_BAND: f64 = 1e-3;
+
+/// The supply-path flow limited to what the source delivers, smoothed:
+/// returns (limited flow, d limited / d flow). Never exceeds `q_max`.
+pub fn flow_limit(q: f64, q_max: f64) -> (f64, f64) {
+    let w = FLOW_LIMIT_BAND * q_max;
+    if q <= q_max - w {
+        (q, 1.0)
+    } else if q >= q_max + w {
+        (q_max, 0.0)
+    } else {
+        let s = q - (q_max - w);
+        (q - s * s / (4.0 * w), 1.0 - s / (2.0 * w))
+    }
+}
+
+/// Supply pressure pG(t) = pG_mean + ripple, and its time derivative (eq. 18).
+pub fn supply_pressure(params: &Params, pg_mean: f64, t: f64) -> (f64, f64) {
     let (sin, cos) = (params.pg_omega * t).sin_cos();
-    (params.pg_mean + params.pg_amp * sin, params.pg_amp * params.pg_omega * cos)
+    (pg_mean + params.pg_amp * sin, params.pg_amp * params.pg_omega * cos)
+}
+
+/// Which way the distributor connects the motor lines during one segment.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Side {
+    /// Supply → line 1, line 2 → tank (u > 0, or opening from 0 forwards).
+    Forward,
+    /// Crossed: supply → line 2, line 1 → tank (u < 0).
+    Backward,
+    /// Spool at rest in the centre: supply blocked, both lines to the tank.
+    Centre,
 }
 
 /// One stretch of the spool's travel: from opening `u0` at `t0` towards the
-/// command at the rate limit 1/t_open, then at rest. Valve segments end at
-/// the kinks of u(t), which the integrator treats as time events.
+/// command (in [−1, 1]) at the rate limit 1/t_open, then at rest. Segments end
+/// at the kinks of u(t) and where u passes 0 (the flows switch sides there),
+/// which the integrator treats as time events.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Valve {
     pub t0: f64,
@@ -52,9 +84,30 @@ pub struct Valve {
 }
 
 impl Valve {
-    /// Time at which the spool reaches the command (t0 if it is there).
+    /// Time at which the segment ends: the spool reaches the command, or
+    /// passes the centre on its way to the other side (t0 if at rest).
     pub fn kink_time(&self, t_open: f64) -> f64 {
-        self.t0 + (self.command - self.u0).abs() * t_open
+        if self.crosses_centre() {
+            self.t0 + self.u0.abs() * t_open
+        } else {
+            self.t0 + (self.command - self.u0).abs() * t_open
+        }
+    }
+
+    /// The spool is on one side and the command on the other.
+    pub fn crosses_centre(&self) -> bool {
+        self.u0 * self.command < 0.0
+    }
+
+    /// The connection of the lines during this segment.
+    pub fn side(&self) -> Side {
+        if self.is_centred() {
+            Side::Centre
+        } else if self.u0 > 0.0 || (self.u0 == 0.0 && self.command > 0.0) {
+            Side::Forward
+        } else {
+            Side::Backward
+        }
     }
 
     pub fn is_moving(&self) -> bool {
@@ -75,9 +128,19 @@ impl Valve {
         (self.u0 + rate * (t - self.t0), rate)
     }
 
-    /// The segment that starts at the kink.
+    /// The segment at rest at the command, from the time it is reached.
     pub fn at_rest(&self, t_open: f64) -> Valve {
         Valve { t0: self.kink_time(t_open), u0: self.command, command: self.command }
+    }
+
+    /// The segment that starts at this one's end: moving on from the centre
+    /// to the other side, or at rest.
+    pub fn after_kink(&self, t_open: f64) -> Valve {
+        if self.crosses_centre() {
+            Valve { t0: self.kink_time(t_open), u0: 0.0, command: self.command }
+        } else {
+            self.at_rest(t_open)
+        }
     }
 }
 
@@ -86,8 +149,12 @@ impl Valve {
 pub struct Flows {
     pub pg: f64,
     pub u: f64,
+    /// Resistance of the supply path, R1(|u|).
     pub r1: f64,
+    /// Resistance of the return path, R2(|u|).
     pub r2: f64,
+    /// Flow the source delivers through the valve (after its limit).
+    pub q_g: f64,
     /// Flow into line 1 (from the supply, or from the tank when centred).
     pub q1: f64,
     /// Flow out of line 2 to the tank.
@@ -99,20 +166,53 @@ pub struct Flows {
 }
 
 /// Flows through the distributor at time t with line pressures p1, p2.
-pub fn distributor(params: &Params, valve: &Valve, t: f64, p1: f64, p2: f64) -> Flows {
-    let (pg, dpg_dt) = supply_pressure(params, t);
+pub fn distributor(params: &Params, inputs: &Inputs, valve: &Valve, t: f64, p1: f64, p2: f64) -> Flows {
+    let (pg, dpg_dt) = supply_pressure(params, inputs.pg_mean, t);
     let (u, du_dt) = valve.opening(t, params.t_open);
-    let r1 = params.r1_closed + u * (params.r1_open - params.r1_closed);
-    let r2 = params.r2_closed + u * (params.r2_open - params.r2_closed);
-    let (q2, dq2_ddp) = orifice(p2 - params.p0, r2, params.dp_lam);
-    let dq2_dt = -q2 / (2.0 * r2) * (params.r2_open - params.r2_closed) * du_dt;
-    if valve.is_centred() {
-        let (q1, dq1_ddp) = orifice(params.p0 - p1, r1, params.dp_lam);
-        return Flows { pg, u, r1, r2, q1, q2, dq1_dp1: -dq1_ddp, dq2_dp2: dq2_ddp, dq1_dt: 0.0, dq2_dt };
+    let side = valve.side();
+    // Opening a = |u|: the side is fixed within a segment.
+    let (a, da_dt) = if side == Side::Backward { (-u, -du_dt) } else { (u, du_dt) };
+    let (dr1_da, dr2_da) = (params.r1_open - params.r1_closed, params.r2_open - params.r2_closed);
+    let r1 = params.r1_closed + a * dr1_da;
+    let r2 = params.r2_closed + a * dr2_da;
+    let lam = params.dp_lam;
+    match side {
+        Side::Centre => {
+            let (q1, dq1_ddp) = orifice(params.p0 - p1, r1, lam);
+            let (q2, dq2_ddp) = orifice(p2 - params.p0, r2, lam);
+            Flows { pg, u, r1, r2, q_g: 0.0, q1, q2, dq1_dp1: -dq1_ddp, dq2_dp2: dq2_ddp, dq1_dt: 0.0, dq2_dt: 0.0 }
+        }
+        Side::Forward => {
+            let (q2, dq2_ddp) = orifice(p2 - params.p0, r2, lam);
+            let dq2_dt = -q2 / (2.0 * r2) * dr2_da * da_dt;
+            let (supply, dsupply_ddp) = orifice(pg - p1, r1, lam);
+            let (q1, dlimit) = flow_limit(supply, inputs.q_g_max);
+            let dq1_dt = dlimit * (dsupply_ddp * dpg_dt - supply / (2.0 * r1) * dr1_da * da_dt);
+            let dq1_dp1 = -dlimit * dsupply_ddp;
+            Flows { pg, u, r1, r2, q_g: q1, q1, q2, dq1_dp1, dq2_dp2: dq2_ddp, dq1_dt, dq2_dt }
+        }
+        Side::Backward => {
+            // Line 1 drains through the return path, the supply feeds line 2.
+            let (drain, ddrain_ddp) = orifice(p1 - params.p0, r2, lam);
+            let (supply, dsupply_ddp) = orifice(pg - p2, r1, lam);
+            let (q_g, dlimit) = flow_limit(supply, inputs.q_g_max);
+            let dq1_dt = drain / (2.0 * r2) * dr2_da * da_dt;
+            let dq2_dt = -dlimit * (dsupply_ddp * dpg_dt - supply / (2.0 * r1) * dr1_da * da_dt);
+            Flows {
+                pg,
+                u,
+                r1,
+                r2,
+                q_g,
+                q1: -drain,
+                q2: -q_g,
+                dq1_dp1: -ddrain_ddp,
+                dq2_dp2: dlimit * dsupply_ddp,
+                dq1_dt,
+                dq2_dt,
+            }
+        }
     }
-    let (q1, dq1_ddp) = orifice(pg - p1, r1, params.dp_lam);
-    let dq1_dt = dq1_ddp * dpg_dt - q1 / (2.0 * r1) * (params.r1_open - params.r1_closed) * du_dt;
-    Flows { pg, u, r1, r2, q1, q2, dq1_dp1: -dq1_ddp, dq2_dp2: dq2_ddp, dq1_dt, dq2_dt }
 }
 
 #[cfg(test)]
@@ -157,5 +257,37 @@ mod tests {
         let closing = Valve { t0: 1.0, u0: 0.5, command: 0.0 };
         assert!((closing.kink_time(0.04) - 1.02).abs() < 1e-15);
         assert!(!closing.is_centred() && closing.at_rest(0.04).is_centred());
+    }
+
+    #[test]
+    fn reversing_spool_passes_the_centre_as_a_kink_and_switches_sides() {
+        let reversing = Valve { t0: 1.0, u0: 1.0, command: -1.0 };
+        assert!(reversing.crosses_centre() && reversing.side() == Side::Forward);
+        assert!((reversing.kink_time(0.04) - 1.04).abs() < 1e-15);
+        let backward = reversing.after_kink(0.04);
+        assert_eq!(backward, Valve { t0: reversing.kink_time(0.04), u0: 0.0, command: -1.0 });
+        assert!(backward.side() == Side::Backward && !backward.crosses_centre());
+        assert!((backward.kink_time(0.04) - 1.08).abs() < 1e-15);
+        assert!((backward.opening(1.06, 0.04).0 + 0.5).abs() < 1e-12);
+        let rest = backward.after_kink(0.04);
+        assert!(!rest.is_moving() && rest.u0 == -1.0 && rest.side() == Side::Backward);
+    }
+
+    #[test]
+    fn flow_limit_is_c1_never_exceeds_the_limit_and_leaves_small_flows_alone() {
+        let q_max = 4e-4;
+        assert_eq!(flow_limit(1e-4, q_max), (1e-4, 1.0));
+        assert_eq!(flow_limit(-1e-4, q_max), (-1e-4, 1.0));
+        assert_eq!(flow_limit(1e-3, q_max), (q_max, 0.0));
+        let w = FLOW_LIMIT_BAND * q_max;
+        for edge in [q_max - w, q_max + w] {
+            let (a, b) = (flow_limit(edge * (1.0 - 1e-12), q_max), flow_limit(edge * (1.0 + 1e-12), q_max));
+            assert!((a.0 - b.0).abs() < 1e-15 && (a.1 - b.1).abs() < 1e-6);
+        }
+        for i in 0..=100 {
+            let q = q_max * (0.99 + 0.02 * f64::from(i) / 100.0);
+            let (limited, _) = flow_limit(q, q_max);
+            assert!(limited <= q_max && limited <= q && limited >= q.min(q_max) - w);
+        }
     }
 }

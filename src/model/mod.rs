@@ -10,4 +10,4 @@ pub mod plant;
 pub mod two_dof;
 
 pub use params::{Dof, Params};
-pub use plant::{Mode, Outputs, Plant};
+pub use plant::{Inputs, Mode, Outputs, Plant};

@@ -1,4 +1,5 @@
-//! Rigid drive (paper eqs. 8–12, 19, 20): state (phi1, omega1, p1, p2).
+//! Rigid drive (paper eqs. 8–12, 19, 20, with the hand crank's torque of
+//! model documentation §2.8): state (phi1, omega1, p1, p2).
 
 use nalgebra::{SMatrix, SVector, Vector4};
 
@@ -49,7 +50,7 @@ impl OneDof {
         let (sign, dsign) = plant.friction_sign(v);
         let m_z = plant.f_f * plant.i_const * ratio.i3 * sign;
         let dir = 0.5 * omega * omega * di_m;
-        let domega = (plant.q * (p1 - p2) - m_z - p.b_d * omega - dir) / i_m;
+        let domega = (plant.q * (p1 - p2) - m_z - p.b_d * omega - dir + plant.hand_torque()) / i_m;
         let lines = plant.line_rates(&flows, omega, p1, p2);
         Terms {
             ratio,

@@ -21,6 +21,7 @@ pub struct Params {
     pub z1: f64,
     pub z2: f64,
     pub p0: f64,
+    /// Start value of the input pG_mean (the source's set pressure).
     pub pg_mean: f64,
     pub pg_amp: f64,
     pub pg_omega: f64,
@@ -41,11 +42,14 @@ pub struct Params {
     pub i_a: f64,
     pub i_gears2: f64,
     pub m_conveyor: f64,
+    /// Start value of the input F_N (the normal force in the guides).
     pub f_n: f64,
     pub f: f64,
     pub v_eps: f64,
     pub k_t: f64,
     pub b_t: f64,
+    /// Hand-crank gearing ω1/ω6.
+    pub i_hand: f64,
 }
 
 impl Params {
@@ -65,7 +69,7 @@ impl Params {
     pub fn x_step(&self) -> f64 {
         self.i_const() / self.i13 * 2.0 * PI / f64::from(self.n_slots)
     }
-    /// Friction force in the guides.
+    /// Friction force in the guides at the start value of F_N.
     pub fn f_f(&self) -> f64 {
         self.f * self.f_n
     }
@@ -108,6 +112,7 @@ impl Params {
             ("v_eps", self.v_eps),
             ("k_t", self.k_t),
             ("b_t", self.b_t),
+            ("i_hand", self.i_hand),
         ];
         if let Some((name, value)) = reals.iter().find(|(_, v)| !v.is_finite()) {
             return Err(format!("{name} = {value} is not finite"));
@@ -125,6 +130,7 @@ impl Params {
             ("r10", self.r10),
             ("I_M1", self.i_m1),
             ("v_eps", self.v_eps),
+            ("i_hand", self.i_hand),
         ];
         if let Some((name, value)) = positive.iter().find(|(_, v)| *v <= 0.0) {
             return Err(format!("{name} = {value} must be > 0"));

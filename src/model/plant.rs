@@ -1,12 +1,84 @@
 //! What both models share: the parameter set with its derived constants, the
-//! discrete mode (cross zone and valve segment), the hydraulic line equations
-//! and the outputs.
+//! continuous inputs, the discrete mode (cross zone and valve segment), the
+//! hydraulic line equations and the outputs.
 
 use super::hydraulics::{cavitation_inflow, distributor, Flows, Valve};
 use super::maltese_cross::{Angles, Cross, Ratio};
 use super::{Dof, Params};
 
-/// The drive with its derived constants, validated.
+/// The continuous inputs an importer drives (model documentation §2.8). Both
+/// models read them from their plant; they change only between integrator
+/// steps (see `Simulation::set_inputs`), so within a step they are constants.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Inputs {
+    /// Distributor command in [−1, 1]: 1 forward, −1 backward, 0 centre.
+    pub valve_command: f64,
+    /// Set pressure of the source [Pa]; the ripple pG_amp·sin(pG_omega·t) rides on it.
+    pub pg_mean: f64,
+    /// Most flow the source delivers [m³/s].
+    pub q_g_max: f64,
+    /// Torque the crew applies at the hand crank [N·m].
+    pub m_hand: f64,
+    /// Normal force in the guides [N].
+    pub f_n: f64,
+}
+
+impl Inputs {
+    /// Q_G_max start value: far above any demand of the motor, so no limit.
+    pub const Q_G_MAX_UNLIMITED: f64 = 1.0;
+
+    /// The paper's scenario: valve open, the source at the parameters' set
+    /// pressure without a flow limit, no crank torque, the nominal normal force.
+    pub fn paper(params: &Params) -> Inputs {
+        Inputs {
+            valve_command: 1.0,
+            pg_mean: params.pg_mean,
+            q_g_max: Self::Q_G_MAX_UNLIMITED,
+            m_hand: 0.0,
+            f_n: params.f_n,
+        }
+    }
+
+    /// The inputs by their names in the model description, in a fixed order.
+    pub fn named(&self) -> [(&'static str, f64); 5] {
+        [
+            ("valve_command", self.valve_command),
+            ("pG_mean", self.pg_mean),
+            ("Q_G_max", self.q_g_max),
+            ("M_hand", self.m_hand),
+            ("F_N", self.f_n),
+        ]
+    }
+
+    /// Checks the physical limits of each input; the error names the first
+    /// that fails. The valve command is expected clamped already.
+    pub fn validate(&self, params: &Params) -> Result<(), String> {
+        if let Some((name, value)) = self.named().iter().find(|(_, v)| !v.is_finite()) {
+            return Err(format!("{name} = {value} is not finite"));
+        }
+        if !(-1.0..=1.0).contains(&self.valve_command) {
+            return Err(format!("valve_command = {} must be in [-1, 1]", self.valve_command));
+        }
+        if self.pg_mean <= params.pg_amp {
+            return Err(format!(
+                "pG_mean = {} must exceed pG_amp = {} so that the supply pressure stays positive",
+                self.pg_mean, params.pg_amp
+            ));
+        }
+        if self.q_g_max < 0.0 {
+            return Err(format!("Q_G_max = {} must be >= 0", self.q_g_max));
+        }
+        if self.f_n < 0.0 {
+            return Err(format!(
+                "F_N = {} must be >= 0: the guides press on the conveyor, they cannot pull it",
+                self.f_n
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The drive with its derived constants, validated, and the inputs it runs with.
 #[derive(Clone, Copy, Debug)]
 pub struct Plant {
     pub params: Params,
@@ -16,7 +88,10 @@ pub struct Plant {
     pub q: f64,
     pub i_const: f64,
     pub i_m2: f64,
+    /// Friction force in the guides, f·F_N with F_N from the inputs.
     pub f_f: f64,
+    /// The continuous inputs; change them with [`Plant::set_inputs`].
+    pub inputs: Inputs,
 }
 
 /// The discrete part of the state: which formulas hold between two events.
@@ -70,6 +145,14 @@ pub struct Outputs {
     pub r2: f64,
     pub valve_opening: f64,
     pub p_m: f64,
+    /// Flow the source delivers through the valve.
+    pub q_g: f64,
+    /// Crank speed ω1/i_hand.
+    pub omega_hand: f64,
+    /// Power at the crank, M_hand·omega_hand.
+    pub p_hand: f64,
+    /// Friction force in the guides, f·F_N.
+    pub f_f: f64,
     pub engaged: bool,
     pub passes: i64,
 }
@@ -85,7 +168,19 @@ impl Plant {
             i_const: params.i_const(),
             i_m2: params.i_m2(),
             f_f: params.f_f(),
+            inputs: Inputs::paper(&params),
         })
+    }
+
+    /// Applies new inputs (validated by the caller) and what derives from them.
+    pub fn set_inputs(&mut self, inputs: Inputs) {
+        self.inputs = inputs;
+        self.f_f = self.params.f * inputs.f_n;
+    }
+
+    /// Torque of the hand crank on the motor shaft, M_hand/i_hand (virtual work).
+    pub fn hand_torque(&self) -> f64 {
+        self.inputs.m_hand / self.params.i_hand
     }
 
     /// The mode for motor angle phi1 with the given valve segment.
@@ -99,7 +194,7 @@ impl Plant {
     }
 
     pub fn flows(&self, mode: &Mode, t: f64, p1: f64, p2: f64) -> Flows {
-        distributor(&self.params, &mode.valve, t, p1, p2)
+        distributor(&self.params, &self.inputs, &mode.valve, t, p1, p2)
     }
 
     /// Pressure build-up in both lines (eqs. 14–15) with leakage and the
@@ -152,6 +247,7 @@ impl Plant {
     ) -> Outputs {
         let [phi1, omega1, p1, p2] = state;
         let m_m = self.q * (p1 - p2);
+        let omega_hand = omega1 / self.params.i_hand;
         Outputs {
             phi1,
             omega1,
@@ -170,6 +266,10 @@ impl Plant {
             r2: flows.r2,
             valve_opening: flows.u,
             p_m: m_m * omega1,
+            q_g: flows.q_g,
+            omega_hand,
+            p_hand: self.inputs.m_hand * omega_hand,
+            f_f: self.f_f,
             engaged: Cross::is_engaged(mode.zone),
             passes: self.cross.passes(mode.zone),
             ..Outputs::default()

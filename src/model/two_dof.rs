@@ -54,7 +54,7 @@ impl TwoDof {
         let (sign, dsign) = plant.friction_sign(plant.i_const * psi_dot);
         let m_z = plant.f_f * plant.i_const * sign;
         let dir = 0.5 * omega * omega * di_1;
-        let domega = (plant.q * (p1 - p2) - p.b_d * omega - ratio.i3 * m_torz - dir) / i_1;
+        let domega = (plant.q * (p1 - p2) - p.b_d * omega - ratio.i3 * m_torz - dir + plant.hand_torque()) / i_1;
         let dpsi_dot = (m_torz - m_z) / plant.i_m2;
         let dtwist_rate = p.i13 * ratio.di3 * omega * omega + ratio.i3 * domega - dpsi_dot;
         Terms {
