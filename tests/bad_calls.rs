@@ -406,3 +406,39 @@ fn fuzz_random_call_sequences_never_crash() {
         }
     }
 }
+
+#[test]
+fn bad_values_of_the_inputs_are_refused_by_name() {
+    let inputs = ["valve_command", "pG_mean", "Q_G_max", "M_hand", "F_N"];
+    for name in inputs {
+        for value in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            // Before and after initialization.
+            for initialised in [false, true] {
+                let label = format!("non-finite-{name}-{initialised}");
+                let mut slave =
+                    if initialised { Slave::initialised(&label, &[], &[], 1e-6) } else { Slave::new(&label) };
+                assert_eq!(slave.set_real(name, value), ERROR, "{label}");
+                logged(&slave, &["fmi2SetReal", name, &value.to_string(), "not finite"]);
+            }
+        }
+    }
+    for (name, value, words) in [
+        ("F_N", -1.0, &["F_N = -1", "must be >= 0"][..]),
+        ("Q_G_max", -1e-4, &["Q_G_max = -0.0001", "must be >= 0"]),
+        ("pG_mean", 1e3, &["pG_mean = 1000", "must exceed pG_amp"]),
+    ] {
+        let mut slave = Slave::initialised(&format!("bad-{name}"), &[], &[], 1e-6);
+        assert_eq!(slave.step(0.1), OK);
+        assert_eq!(slave.set_real(name, value), ERROR, "{name}");
+        logged(&slave, &words.iter().copied().chain([name]).collect::<Vec<_>>());
+        assert_eq!(slave.step(0.1), ERROR, "an instance in the Error state does not step");
+    }
+    // Good values of every input are taken during the run.
+    let mut slave = Slave::initialised("good-inputs", &[], &[], 1e-6);
+    for (name, value) in [("valve_command", -0.5), ("pG_mean", 3e6), ("Q_G_max", 2e-4), ("M_hand", -5.0), ("F_N", 0.0)]
+    {
+        assert_eq!(slave.set_real(name, value), OK, "{name}");
+        assert_eq!(slave.step(0.05), OK);
+        assert_eq!(slave.real(name), value);
+    }
+}

@@ -162,6 +162,37 @@ fn resident_kib() -> usize {
     line.split_whitespace().nth(1).unwrap().parse().unwrap()
 }
 
+/// A saved state carries the inputs: restoring it brings back the inputs
+/// in force then, and the run continues as if never left.
+#[test]
+fn saved_states_carry_the_inputs() {
+    let mut slave = Slave::initialised("inputs-state", &[], &[], 1e-6);
+    assert_eq!(slave.set_real("Q_G_max", 3e-4), OK);
+    assert_eq!(slave.set_real("M_hand", 10.0), OK);
+    assert_eq!(slave.step(0.5), OK);
+    let state = slave.get_state();
+    let bytes = slave.serialize(state);
+    let t_saved = slave.time;
+    let mut reference = Vec::new();
+    for _ in 0..20 {
+        assert_eq!(slave.step(0.05), OK);
+        reference.push(slave.reals(&main_outputs()));
+    }
+    assert_eq!(slave.set_real("Q_G_max", 1.0), OK);
+    assert_eq!(slave.set_real("valve_command", -1.0), OK);
+    for restored in [state, slave.deserialize(&bytes).1] {
+        assert_eq!(slave.set_state(restored), OK);
+        slave.time = t_saved;
+        assert_eq!((slave.real("Q_G_max"), slave.real("M_hand"), slave.real("valve_command")), (3e-4, 10.0, 1.0));
+        for expected in &reference {
+            assert_eq!(slave.step(0.05), OK);
+            assert_eq!(&slave.reals(&main_outputs()), expected);
+        }
+        assert!(slave.real("Q_G") <= 3e-4);
+        slave.free_state(restored);
+    }
+}
+
 #[test]
 fn ten_thousand_instance_cycles_do_not_grow_memory() {
     let cycle = |i: usize| {
