@@ -100,14 +100,15 @@ def fmu_units(md: ET.Element) -> dict:
 
 
 def check_ssv(path: Path, case: str, variables: dict) -> None:
-    """The parameter set parses, is named after its case and sets FMU parameters."""
+    """The parameter set parses, is named after its case and sets FMU parameters or inputs."""
     root = ET.parse(path).getroot()
     if root.tag != q("ssv", "ParameterSet") or root.get("name") != case:
         raise SystemExit(f"{path}: not an ssv:ParameterSet named {case!r}")
     for p in root.iterfind("ssv:Parameters/ssv:Parameter", NS):
         name = p.get("name")
-        if name not in variables or variables[name][0] != "parameter":
-            raise SystemExit(f"{path}: {name!r} is not a parameter of the FMU")
+        # Parameters, and start values of inputs (F_N, the normal force).
+        if name not in variables or variables[name][0] not in ("parameter", "input"):
+            raise SystemExit(f"{path}: {name!r} is not a parameter or input of the FMU")
 
 
 def build_ssd(case: str, variables: dict, units: dict, md: ET.Element) -> bytes:

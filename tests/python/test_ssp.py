@@ -103,8 +103,12 @@ def test_ssv_file(case, fmu_md):
     for name, (value, unit) in params.items():
         assert name in variables, f"{name} is not a variable of the FMU"
         v = variables[name]
-        assert v["causality"] == "parameter" and v["type"] == "Real", (name, v)
-        assert v["variability"] in ("fixed", "tunable") and v["initial"] in (None, "exact", "approx")
+        # a load case sets parameters and the start values of inputs (F_N)
+        assert v["causality"] in ("parameter", "input") and v["type"] == "Real", (name, v)
+        if v["causality"] == "parameter":
+            assert v["variability"] in ("fixed", "tunable") and v["initial"] in (None, "exact", "approx")
+        else:
+            assert v["variability"] == "continuous" and v["initial"] is None
         assert math.isfinite(value), (name, value)
         assert unit is not None and unit in units, f"{name}: unit {unit!r} not in the FMU's UnitDefinitions"
         assert unit == v["unit"], f"{name}: unit {unit!r}, the FMU declares {v['unit']!r}"
