@@ -23,10 +23,21 @@ Communication points: the grid k*step, plus the switching times (close at
 the located pass end, reopen at close + pause), which are stepped to
 exactly; after a switch the master returns to the grid.
 
+Bed selection (`select_bed`, `--bed K`): the distributor is reversible
+(valve_command in [-1, 1]), so the controller can bring bed K to the rammer
+the shortest way - forwards or backwards, on a chain of `--beds N` beds
+(without --beds the chain is treated as open: straight to K) - and stop
+there. A bed is reached when `passes` equals its number and the roller has
+left the slot (a backward pass counts on re-entering the slot, so `passes`
+alone would stop a backward run at the start of its last pass); that
+moment is located by the same rollback and bisection. `select_bed` can
+also drive by hand (valve centred, a crank torque on `M_hand`).
+
 Usage:
   .venv/bin/python scripts/valve_controller.py [--fmu PATH] [--dof 1|2]
       [--step 1e-3] [--passes 3] [--pause 2.0] [--load-case empty_clean]
       [--out out/]
+  .venv/bin/python scripts/valve_controller.py --bed K [--beds N] ...
 
 Writes <out>/valve_controller_dof<d>_<case>.csv (one row per communication
 point) and .png (x_conv, omega1, p1 and p2, valve_opening vs time) and
@@ -523,6 +534,130 @@ def print_summary(res: ControllerResult, file=None) -> None:
       f"(expected {res.n_passes} x_step = {res.n_passes * res.x_step:.9f} m)")
 
 
+# --- bed selection ------------------------------------------------------------
+
+def bed_target(current: int, bed: int, beds: int | None = None) -> int:
+    """The value of `passes` at which bed `bed` is at the rammer, reached the
+    shortest way from `current`: on a chain of `beds` beds the nearer way
+    round (forwards on a tie), on an open chain straight there."""
+    if beds is None:
+        return bed
+    if beds < 1:
+        raise ValueError("beds must be >= 1")
+    ahead = (bed - current) % beds
+    return current + ahead if ahead <= beds - ahead else current - (beds - ahead)
+
+
+def drive_until(slave: ConveyorSlave, t: float, step: float, arrived, record, t_max: float) -> tuple:
+    """Steps on the grid of `step` until `arrived()` holds, then locates the
+    first time it holds to SWITCH_TOLERANCE by rollback and bisection and
+    ends exactly there. Returns (t, doStep calls)."""
+    calls = 0
+    while True:
+        t_next = _grid_after(t, step)
+        if t_next > t_max:
+            raise RuntimeError(f"t_max = {t_max} s reached before arriving")
+        state = slave.get_state()
+        slave.do_step(t, t_next - t)
+        calls += 1
+        if not arrived():
+            slave.free_state(state)
+            t = t_next
+            record(t)
+            continue
+        lo, hi = t, t_next
+        while hi - lo > SWITCH_TOLERANCE:
+            mid = 0.5 * (lo + hi)
+            slave.set_state(state)
+            slave.do_step(lo, mid - lo)
+            calls += 1
+            if arrived():
+                hi = mid
+            else:
+                slave.free_state(state)
+                state = slave.get_state()
+                lo = mid
+                record(lo)
+        slave.set_state(state)
+        slave.do_step(lo, hi - lo)
+        calls += 1
+        slave.free_state(state)
+        if not arrived():
+            raise RuntimeError(f"re-stepping to {hi} did not reproduce the arrival")
+        record(hi)
+        return hi, calls
+
+
+def select_bed(slave: ConveyorSlave, t: float, bed: int, step: float, record, beds: int | None = None,
+               hand_torque: float | None = None, overrun: float = 0.0, t_max: float = 1e4) -> tuple:
+    """Brings bed `bed` to the rammer and stops: with the valve (command +-1,
+    then 0) or, with `hand_torque` [N m], by the crank with the valve centred
+    (torque +-hand_torque, then 0). `overrun` [s] keeps driving that long
+    into the dwell before letting go: released right at the slot's edge,
+    the oil compressed by the crank pushes the roller back into the slot.
+    Returns (t, doStep calls)."""
+    current = slave.passes()
+    target = bed_target(current, bed, beds)
+    if target == current and not slave.get("engaged"):
+        return t, 0
+    direction = 1.0 if target > current or (target == current and slave.get("v_conv") > 0) else -1.0
+
+    def arrived():
+        return slave.passes() == target and not slave.get("engaged")
+
+    if hand_torque is None:
+        slave.set_command(direction)
+    else:
+        slave.set_command(0.0)
+        slave.set("M_hand", direction * hand_torque)
+    record(t)
+    t, calls = drive_until(slave, t, step, arrived, record, t_max)
+    t_release = t + overrun
+    while t < t_release - 1e-12:
+        h = min(step, t_release - t)
+        slave.do_step(t, h)
+        calls += 1
+        t += h
+        record(t)
+    if hand_torque is None:
+        slave.set_command(0.0)
+    else:
+        slave.set("M_hand", 0.0)
+    record(t)
+    return t, calls
+
+
+def run_to_bed(fmu_path=DEFAULT_FMU, dof: int = 1, step: float = 1e-3, bed: int = 1,
+               beds: int | None = None, pause: float = 2.0, load_case: str = "empty_clean",
+               tolerance: float | None = None) -> ControllerResult:
+    """Selects one bed from the start, then waits `pause` with the valve closed."""
+    slave = ConveyorSlave(fmu_path)
+    wall0 = _time.perf_counter()
+    rows = []
+    try:
+        tol = tolerance if tolerance is not None else slave.default_tolerance()
+        slave.start(case_parameters(load_case, dof), tolerance=tol, valve_command=0.0)
+        x_step = slave.get("x_step")
+        record = lambda t: rows.append((t, slave.get("valve_command")) + slave.outputs())  # noqa: E731
+        record(0.0)
+        t, calls = select_bed(slave, 0.0, bed, step, record, beds=beds)
+        t_end = t + pause
+        while t < t_end - 1e-12:
+            h = min(step, t_end - t)
+            slave.do_step(t, h)
+            calls += 1
+            t += h
+            record(t)
+        slave.stop()
+    finally:
+        slave.close()
+    dtype = [(c, np.float64) for c in COLUMNS[:-2]] + [("engaged", np.bool_), ("passes", np.int64)]
+    data = np.array(rows, dtype=dtype)
+    return ControllerResult(dof=dof, step=step, pause=pause, load_case=load_case, n_passes=abs(bed),
+                            tolerance=tol, x_step=x_step, data=data, doStep_calls=calls,
+                            wall_time=_time.perf_counter() - wall0)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--fmu", default=str(DEFAULT_FMU), help="FMU file (default dist/ShellConveyor.fmu)")
@@ -535,7 +670,23 @@ def main(argv=None) -> int:
     ap.add_argument("--tolerance", type=float, default=None,
                     help="FMU tolerance for setupExperiment (default: the FMU's DefaultExperiment)")
     ap.add_argument("--out", default=str(REPO_ROOT / "out"), help="output directory (default out/)")
+    ap.add_argument("--bed", type=int, default=None,
+                    help="select this bed (the value of passes there) the shortest way and stop")
+    ap.add_argument("--beds", type=int, default=None, help="beds on the chain loop (default: open chain)")
     args = ap.parse_args(argv)
+
+    if args.bed is not None:
+        res = run_to_bed(args.fmu, dof=args.dof, step=args.step, bed=args.bed, beds=args.beds,
+                         pause=args.pause, load_case=args.load_case, tolerance=args.tolerance)
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        stem = out / f"select_bed{args.bed}_dof{args.dof}_{args.load_case}"
+        write_csv(stem.with_suffix(".csv"), res.data)
+        d = res.data
+        print(f"bed {args.bed}: passes {d['passes'][-1]}, x_conv {d['x_conv'][-1]:.9f} m "
+              f"= {d['x_conv'][-1] / res.x_step:.9f} x_step, {res.doStep_calls} doStep calls")
+        print(f"wrote {stem.with_suffix('.csv')}")
+        return 0
 
     res = run(args.fmu, dof=args.dof, step=args.step, passes=args.passes, pause=args.pause,
               load_case=args.load_case, tolerance=args.tolerance)
