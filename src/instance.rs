@@ -349,6 +349,9 @@ impl Instance {
             Err(reason) => return Err(self.fail(call, &format!("invalid parameters: {reason}"))),
         };
         let s = &mut self.state;
+        // The parameter set keeps the inputs' values at the start, as the
+        // plant has them: a restored state rebuilds the same plant.
+        s.params = plant.params;
         s.simulation = Some(Simulation::with_inputs(plant, s.start_time, s.tolerance, s.inputs));
         s.last_successful_time = s.start_time;
         s.phase = Phase::StepComplete;

@@ -166,7 +166,9 @@ fn resident_kib() -> usize {
 /// in force then, and the run continues as if never left.
 #[test]
 fn saved_states_carry_the_inputs() {
-    let mut slave = Slave::initialised("inputs-state", &[], &[], 1e-6);
+    // The source's pressure set before initialization enters the 2-DOF
+    // model's error scaling: the restored plant must have it too.
+    let mut slave = Slave::initialised("inputs-state", &[("pG_mean", 3.5e6)], &[("dof", 2)], 1e-6);
     assert_eq!(slave.set_real("Q_G_max", 3e-4), OK);
     assert_eq!(slave.set_real("M_hand", 10.0), OK);
     assert_eq!(slave.step(0.5), OK);
