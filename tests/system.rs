@@ -433,3 +433,69 @@ fn inputs_at_their_start_values_leave_the_paper_scenario_alone() {
         assert_eq!(plain.stats(), touched.stats(), "an unchanged input must not restart the integrator");
     }
 }
+
+/// The analytic Jacobian and ∂f/∂t against central differences for the
+/// new branches: the crossed valve (moving and open), the saturated and
+/// the smoothing band of the flow limit, the crank torque.
+#[test]
+fn analytic_jacobians_hold_for_the_crossed_valve_and_the_flow_limit() {
+    use nalgebra::SVector;
+    use shell_conveyor::model::hydraulics::Valve;
+    use shell_conveyor::model::one_dof::OneDof;
+    use shell_conveyor::model::two_dof::TwoDof;
+    use shell_conveyor::solver::OdeSystem;
+
+    fn check<const N: usize, S: OdeSystem<N>>(system: &S, t: f64, y: SVector<f64, N>, label: &str) {
+        let (f, jacobian, dfdt) = system.rhs_and_jacobian(t, &y);
+        assert_eq!(f, system.rhs(t, &y), "{label}");
+        for column in 0..=N {
+            let numeric = if column < N {
+                let delta = 1e-6 * y[column].abs().max(1e-3);
+                let (mut up, mut down) = (y, y);
+                up[column] += delta;
+                down[column] -= delta;
+                (system.rhs(t, &up) - system.rhs(t, &down)) / (2.0 * delta)
+            } else {
+                (system.rhs(t + 1e-7, &y) - system.rhs(t - 1e-7, &y)) / 2e-7
+            };
+            let analytic: SVector<f64, N> = if column < N { jacobian.column(column).into() } else { dfdt };
+            for row in 0..N {
+                let scale = analytic[row].abs().max(numeric[row].abs()).max(1e-9 * jacobian.row(row).amax());
+                let error = (analytic[row] - numeric[row]).abs() / scale.max(f64::MIN_POSITIVE);
+                assert!(error < 2e-4, "{label}: d f[{row}]/d y[{column}]: {} vs {}", analytic[row], numeric[row]);
+            }
+        }
+    }
+
+    let params = Params { i_a: 2e-4, ..full_dirty() };
+    let valves = [
+        ("crossing", Valve { t0: 0.0, u0: 0.6, command: -1.0 }),
+        ("backward moving", Valve { t0: 0.0, u0: -0.2, command: -1.0 }),
+        ("backward open", Valve { t0: 0.0, u0: -1.0, command: -1.0 }),
+    ];
+    // Forward and backward states at which the supply flow is far below,
+    // inside the smoothing band of, and above a limit of 4e-4 m³/s.
+    // Open backwards: Q_or(pG(0.013) − 3 MPa, R1_open) = 4.1538e-4 m³/s.
+    let limits = [("unlimited", 1.0), ("band", 4.154e-4), ("saturated", 4e-4)];
+    for (valve_label, valve) in valves {
+        for (limit_label, q_g_max) in limits {
+            for (zone, phi) in [(0, 160.0), (1, 400.0)] {
+                let label = format!("{valve_label}, {limit_label}, zone {zone}");
+                let mut plant = Plant::new(params, Dof::One).unwrap();
+                plant.set_inputs(Inputs { q_g_max, m_hand: 12.0, ..plant.inputs });
+                let one = OneDof { plant, mode: plant.mode_in_zone(zone, valve) };
+                let (p_fed, p_drained) = (3.0e6, 0.9e6);
+                let (p1, p2) = if valve.side() == shell_conveyor::model::hydraulics::Side::Backward {
+                    (p_drained, p_fed)
+                } else {
+                    (p_fed, p_drained)
+                };
+                check(&one, 0.013, SVector::<f64, 4>::new(phi, -95.0, p1, p2), &format!("1-DOF {label}"));
+                let mut plant = Plant::new(params, Dof::Two).unwrap();
+                plant.set_inputs(Inputs { q_g_max, m_hand: 12.0, ..plant.inputs });
+                let two = TwoDof { plant, mode: plant.mode_in_zone(zone, valve) };
+                check(&two, 0.013, SVector::<f64, 6>::new(phi, -95.0, -2e-4, -0.3, p1, p2), &format!("2-DOF {label}"));
+            }
+        }
+    }
+}
