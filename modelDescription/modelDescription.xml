@@ -3,7 +3,7 @@
      generates the variable table the code matches on and fails the build on any
      inconsistency; the packager copies it into the FMU unchanged. -->
 <fmiModelDescription fmiVersion="2.0" modelName="ShellConveyor"
-  guid="{5c1e0a2b-8f3d-4c6e-9a71-2b4d6e8f0a13}"
+  guid="{32f9fadb-9c76-4041-a0ca-15cf414c0cb3}"
   description="Hydraulic drive of a shell conveyor with a Maltese cross (Geneva drive), 1-DOF and 2-DOF models"
   version="0.1.0" generationTool="shell_conveyor" variableNamingConvention="flat" numberOfEventIndicators="2">
   <ModelExchange modelIdentifier="ShellConveyor" needsExecutionTool="false"
@@ -120,8 +120,8 @@
       <Real unit="Pa" displayUnit="MPa" start="0.6e6"/>
     </ScalarVariable>
     <!-- 9 -->
-    <ScalarVariable name="pG_mean" valueReference="9" causality="parameter" variability="fixed" initial="exact"
-      description="Mean supply pressure">
+    <ScalarVariable name="pG_mean" valueReference="9" causality="input" variability="continuous"
+      description="Set pressure of the source (Fig. 23); the ripple pG_amp*sin(pG_omega*t) rides on it; must exceed pG_amp">
       <Real unit="Pa" displayUnit="MPa" start="4.6e6"/>
     </ScalarVariable>
     <!-- 10 -->
@@ -220,8 +220,8 @@
       <Real unit="kg" start="147.75"/>
     </ScalarVariable>
     <!-- 29 -->
-    <ScalarVariable name="F_N" valueReference="29" causality="parameter" variability="fixed" initial="exact"
-      description="Normal force in the conveyor guides">
+    <ScalarVariable name="F_N" valueReference="29" causality="input" variability="continuous"
+      description="Normal force in the conveyor guides, from the weight and the vehicle's inclination and vertical acceleration; F_N &lt; 0 is refused (fmi2Error)">
       <Real unit="N" start="1471.5"/>
     </ScalarVariable>
     <!-- 30 -->
@@ -265,13 +265,13 @@
       <Real unit="m" displayUnit="mm"/>
     </ScalarVariable>
     <!-- 38 -->
-    <ScalarVariable name="F_f" valueReference="105" causality="calculatedParameter" variability="fixed" initial="calculated"
-      description="Friction force in the conveyor guides, f*F_N">
+    <ScalarVariable name="F_f" valueReference="105" causality="output" variability="continuous" initial="calculated"
+      description="Friction force in the conveyor guides, f*F_N (follows the input F_N)">
       <Real unit="N"/>
     </ScalarVariable>
     <!-- 39 -->
     <ScalarVariable name="valve_command" valueReference="201" causality="input" variability="discrete"
-      description="Distributor command: 0 centre (supply blocked, lines to tank), 1 fully open; outside [0, 1] clamped with a warning">
+      description="Reversible 4/3 distributor: 1 forward fully open, -1 backward fully open, 0 centre (supply blocked, lines to tank); the spool follows at the rate 1/t_open; outside [-1, 1] clamped with a warning">
       <Real unit="1" start="1"/>
     </ScalarVariable>
     <!-- 40 -->
@@ -391,7 +391,7 @@
     </ScalarVariable>
     <!-- 63 -->
     <ScalarVariable name="valve_opening" valueReference="324" causality="output" variability="continuous" initial="calculated"
-      description="Spool opening u of the distributor (0 centre, 1 fully open)">
+      description="Spool opening u of the distributor (0 centre, 1 fully open forward, -1 fully open backward)">
       <Real unit="1"/>
     </ScalarVariable>
     <!-- 64 -->
@@ -410,46 +410,76 @@
       <Integer/>
     </ScalarVariable>
     <!-- 67 -->
+    <ScalarVariable name="i_hand" valueReference="34" causality="parameter" variability="fixed" initial="exact"
+      description="Gearing of the emergency hand crank, omega1/omega_hand">
+      <Real unit="1" start="4"/>
+    </ScalarVariable>
+    <!-- 68 -->
+    <ScalarVariable name="Q_G_max" valueReference="202" causality="input" variability="continuous"
+      description="Flow limit of the source (Fig. 23): the most it delivers through the valve; the start value 1 m3/s is no limit in practice">
+      <Real unit="m3/s" displayUnit="L/min" start="1.0"/>
+    </ScalarVariable>
+    <!-- 69 -->
+    <ScalarVariable name="M_hand" valueReference="203" causality="input" variability="continuous"
+      description="Torque the crew applies at the emergency hand crank (positive drives forwards); acts on the motor shaft as M_hand/i_hand">
+      <Real unit="N.m" start="0"/>
+    </ScalarVariable>
+    <!-- 70 -->
+    <ScalarVariable name="Q_G" valueReference="328" causality="output" variability="continuous" initial="calculated"
+      description="Flow the source delivers through the distributor (Q1 forward, -Q2 backward, 0 in the centre), without the anti-cavitation inflow">
+      <Real unit="m3/s" displayUnit="L/min"/>
+    </ScalarVariable>
+    <!-- 71 -->
+    <ScalarVariable name="omega_hand" valueReference="329" causality="output" variability="continuous" initial="calculated"
+      description="Speed of the hand crank, omega1/i_hand (the paper's omega6)">
+      <Real unit="rad/s" displayUnit="rpm"/>
+    </ScalarVariable>
+    <!-- 72 -->
+    <ScalarVariable name="P_hand" valueReference="330" causality="output" variability="continuous" initial="calculated"
+      description="Power the crew puts in at the crank, M_hand*omega_hand">
+      <Real unit="W"/>
+    </ScalarVariable>
+    <!-- 73 -->
     <ScalarVariable name="shaft_twist" valueReference="401" causality="local" variability="continuous" initial="calculated"
       description="Twist of the flexible shaft behind the cross in motor coordinates, s(phi1) - psi (2-DOF; 0 with dof = 1)">
       <Real unit="rad"/>
     </ScalarVariable>
-    <!-- 68 -->
+    <!-- 74 -->
     <ScalarVariable name="shaft_twist_rate" valueReference="402" causality="local" variability="continuous" initial="calculated"
       description="Rate of the shaft twist, i3*omega1 - dpsi/dt (2-DOF; 0 with dof = 1)">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <!-- 69 -->
+    <!-- 75 -->
     <ScalarVariable name="der(phi1)" valueReference="410" causality="local" variability="continuous" initial="calculated"
       description="Rate of the motor shaft angle (= omega1)">
       <Real unit="rad" derivative="43"/>
     </ScalarVariable>
-    <!-- 70 -->
+    <!-- 76 -->
     <ScalarVariable name="der(omega1)" valueReference="411" causality="local" variability="continuous" initial="calculated"
       description="Angular acceleration of the motor shaft">
       <Real unit="rad/s2" derivative="44"/>
     </ScalarVariable>
-    <!-- 71 -->
+    <!-- 77 -->
     <ScalarVariable name="der(p1)" valueReference="412" causality="local" variability="continuous" initial="calculated"
       description="Rate of the inlet-line pressure">
       <Real unit="Pa/s" derivative="56"/>
     </ScalarVariable>
-    <!-- 72 -->
+    <!-- 78 -->
     <ScalarVariable name="der(p2)" valueReference="413" causality="local" variability="continuous" initial="calculated"
       description="Rate of the outlet-line pressure">
       <Real unit="Pa/s" derivative="57"/>
     </ScalarVariable>
-    <!-- 73 -->
+    <!-- 79 -->
     <ScalarVariable name="der(shaft_twist)" valueReference="414" causality="local" variability="continuous" initial="calculated"
       description="Rate of the shaft twist (= shaft_twist_rate; 0 with dof = 1)">
-      <Real unit="rad/s" derivative="67"/>
+      <Real unit="rad/s" derivative="73"/>
     </ScalarVariable>
-    <!-- 74 -->
+    <!-- 80 -->
     <ScalarVariable name="der(shaft_twist_rate)" valueReference="415" causality="local" variability="continuous" initial="calculated"
       description="Rate of the shaft twist rate (0 with dof = 1)">
-      <Real unit="rad/s2" derivative="68"/>
+      <Real unit="rad/s2" derivative="74"/>
     </ScalarVariable>
-    <!-- 75 -->
+    <!-- 81 -->
     <ScalarVariable name="der(valve_opening)" valueReference="416" causality="local" variability="continuous" initial="calculated"
       description="Rate of the spool opening: +-1/t_open while the spool moves, 0 at rest">
       <Real unit="1/s" derivative="63"/>
@@ -457,6 +487,7 @@
   </ModelVariables>
   <ModelStructure>
     <Outputs>
+      <Unknown index="38"/>
       <Unknown index="40"/>
       <Unknown index="41"/>
       <Unknown index="42"/>
@@ -484,15 +515,18 @@
       <Unknown index="64"/>
       <Unknown index="65"/>
       <Unknown index="66"/>
+      <Unknown index="70"/>
+      <Unknown index="71"/>
+      <Unknown index="72"/>
     </Outputs>
     <Derivatives>
-      <Unknown index="69" dependencies="44"/>
-      <Unknown index="70" dependencies="43 44 56 57 67 68"/>
-      <Unknown index="71" dependencies="44 56 63"/>
-      <Unknown index="72" dependencies="44 57 63"/>
-      <Unknown index="73" dependencies="68"/>
-      <Unknown index="74" dependencies="43 44 56 57 67 68"/>
-      <Unknown index="75" dependencies=""/>
+      <Unknown index="75" dependencies="44"/>
+      <Unknown index="76" dependencies="29 43 44 56 57 69 73 74"/>
+      <Unknown index="77" dependencies="9 44 56 63 68"/>
+      <Unknown index="78" dependencies="9 44 57 63 68"/>
+      <Unknown index="79" dependencies="74"/>
+      <Unknown index="80" dependencies="29 43 44 56 57 69 73 74"/>
+      <Unknown index="81" dependencies=""/>
     </Derivatives>
     <InitialUnknowns>
       <Unknown index="34"/>
@@ -527,15 +561,18 @@
       <Unknown index="64"/>
       <Unknown index="65"/>
       <Unknown index="66"/>
-      <Unknown index="67"/>
-      <Unknown index="68"/>
-      <Unknown index="69"/>
       <Unknown index="70"/>
       <Unknown index="71"/>
       <Unknown index="72"/>
       <Unknown index="73"/>
       <Unknown index="74"/>
       <Unknown index="75"/>
+      <Unknown index="76"/>
+      <Unknown index="77"/>
+      <Unknown index="78"/>
+      <Unknown index="79"/>
+      <Unknown index="80"/>
+      <Unknown index="81"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

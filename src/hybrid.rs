@@ -13,7 +13,7 @@ use nalgebra::{SMatrix, SVector};
 use crate::model::hydraulics::Valve;
 use crate::model::one_dof::OneDof;
 use crate::model::two_dof::TwoDof;
-use crate::model::{Dof, Mode, Outputs, Plant};
+use crate::model::{Dof, Inputs, Mode, Outputs, Plant};
 use crate::solver::OdeSystem;
 
 /// Number of continuous states.
@@ -46,8 +46,8 @@ pub struct EventUpdate {
     pub next_time_event: Option<f64>,
     /// The zone changed (a roller entered or left a slot).
     pub zone_changed: bool,
-    /// The spool came to rest at its command.
-    pub spool_at_rest: bool,
+    /// The spool reached its command, or the centre on its way across.
+    pub spool_kink: bool,
 }
 
 /// The model with its discrete state: the cross zone and the spool's travel.
@@ -199,10 +199,16 @@ impl Hybrid {
         }
     }
 
-    /// The spool's next kink (reaching its command), if it moves.
+    /// The spool's next kink (reaching its command or the centre), if it moves.
     pub fn next_time_event(&self) -> Option<f64> {
         let valve = &self.mode.valve;
         valve.is_moving().then(|| valve.kink_time(self.plant.params.t_open))
+    }
+
+    /// New continuous inputs (the valve command goes through
+    /// [`Hybrid::set_valve_command`]).
+    pub fn set_inputs(&mut self, inputs: Inputs) {
+        self.plant.set_inputs(inputs);
     }
 
     /// A new valve command at time t, with the spool at u: its travel
@@ -213,20 +219,20 @@ impl Hybrid {
     }
 
     /// The event iteration at time t: the zone the motor angle is in (however
-    /// far the integrator stepped past an edge), and the spool at rest once
-    /// its kink time is reached.
+    /// far the integrator stepped past an edge), and the spool's next segment
+    /// once its kink time is reached (at rest, or on from the centre).
     pub fn update(&mut self, t: f64, x: &mut States) -> EventUpdate {
         let mut update =
-            EventUpdate { states_changed: false, next_time_event: None, zone_changed: false, spool_at_rest: false };
+            EventUpdate { states_changed: false, next_time_event: None, zone_changed: false, spool_kink: false };
         if let Some(kink) = self.next_time_event() {
             if t + time_resolution(t) >= kink {
-                let valve = self.mode.valve.at_rest(self.plant.params.t_open);
+                let valve = self.mode.valve.after_kink(self.plant.params.t_open);
                 self.mode = Mode { valve: Valve { t0: t, ..valve }, ..self.mode };
                 if x[SPOOL] != valve.u0 {
                     x[SPOOL] = valve.u0;
                     update.states_changed = true;
                 }
-                update.spool_at_rest = true;
+                update.spool_kink = true;
             }
         }
         let zone = self.plant.cross.zone_of(x[PHI1]);

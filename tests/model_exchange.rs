@@ -211,6 +211,26 @@ fn directional_derivatives_match_finite_differences_of_the_derivatives() {
             }
             me.derivatives_at(t, &x);
         }
+        // A continuous input: the crank torque reaches the motor shaft through
+        // the gearing, d der(omega1) / d M_hand = 1/(i_hand·I_M) (dof 1).
+        if dof == 1 {
+            let mut slope = f64::NAN;
+            // SAFETY: live instance; one-element arrays.
+            let status = unsafe {
+                me.slave.lib.fmi2GetDirectionalDerivative(
+                    me.slave.c,
+                    &vr("der(omega1)"),
+                    1,
+                    &vr("M_hand"),
+                    1,
+                    &1.0,
+                    &mut slope,
+                )
+            };
+            assert_eq!(status, OK);
+            let expected = 1.0 / (me.slave.real("i_hand") * me.slave.real("I_M"));
+            assert!((slope - expected).abs() < 1e-6 * expected, "{slope} against 1/(i_hand I_M) = {expected}");
+        }
         // An output along a direction: x_conv moves with phi1 as v/omega.
         let mut dx_conv = f64::NAN;
         // SAFETY: live instance; one-element arrays.
@@ -384,7 +404,7 @@ fn model_exchange_bad_calls_answer_error_with_a_reason() {
     let mut out = 0.0;
     // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
     let status = unsafe { lib.fmi2GetDirectionalDerivative(me.slave.c, &vr("der(p1)"), 1, &known, 1, &1.0, &mut out) };
-    expect(&me, status, &["valve_command", "not a continuous state"]);
+    expect(&me, status, &["valve_command", "neither a continuous state nor a continuous input"]);
     // After an error only the standard's calls work, and reset recovers.
     // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
     unsafe {

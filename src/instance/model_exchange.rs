@@ -6,8 +6,9 @@
 use super::{describe_event, Call, CallResult, Category, Exchange, Instance, Interface, Status};
 use crate::hybrid::{Hybrid, States, NX, NZ};
 use crate::model::maltese_cross::Cross;
+use crate::model::Inputs;
 use crate::simulation::Event;
-use crate::variables::{slot, Kind, Slot, Var, CONTINUOUS_STATES};
+use crate::variables::{slot, Kind, Slot, CONTINUOUS_STATES};
 
 /// What `fmi2NewDiscreteStates` reports.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -26,7 +27,7 @@ impl Instance {
         if let Some(exchange) = self.state.exchange {
             return Ok(exchange);
         }
-        let (hybrid, x) = Hybrid::new(self.plant()?, self.state.start_time, self.state.valve_command);
+        let (hybrid, x) = Hybrid::new(self.plant()?, self.state.start_time, self.state.inputs.valve_command);
         Ok(Exchange { hybrid, t: self.state.start_time, x })
     }
 
@@ -75,9 +76,14 @@ impl Instance {
         let update = exchange.hybrid.update(t, &mut exchange.x);
         let mode = *exchange.hybrid.mode();
         let passes = exchange.hybrid.plant().cross.passes(mode.zone);
-        if update.spool_at_rest {
-            let (opening, centred) = (mode.valve.u0, mode.valve.is_centred());
-            self.log(Status::Ok, Category::Events, &describe_event(Event::ValveAtRest { t, opening, centred }));
+        if update.spool_kink {
+            let valve = mode.valve;
+            let event = if valve.is_moving() {
+                Event::ValveCrossesCentre { t, backward: valve.command < 0.0 }
+            } else {
+                Event::ValveAtRest { t, opening: valve.u0, centred: valve.is_centred() }
+            };
+            self.log(Status::Ok, Category::Events, &describe_event(event));
         }
         if update.zone_changed {
             let event = Event::Zone { t, engaged: Cross::is_engaged(mode.zone), passes };
@@ -165,8 +171,10 @@ impl Instance {
     }
 
     /// dv_unknown = ∂unknown/∂known · dv_known, with the knowns among the
-    /// continuous states. Derivatives come from the analytic Jacobian; other
-    /// unknowns (outputs, states) from a central difference along dv_known.
+    /// continuous states and the continuous inputs. For the derivatives the
+    /// states' part comes from the analytic Jacobian; the inputs' part, and
+    /// every other unknown (outputs, states), from a central difference along
+    /// dv_known.
     pub fn directional_derivative(
         &mut self,
         unknowns: &[u32],
@@ -180,19 +188,24 @@ impl Instance {
         }
         self.check(call)?;
         let mut direction: States = [0.0; NX];
+        let mut input_direction: Vec<(fn(&mut Inputs) -> &mut f64, f64)> = Vec::new();
         for (&vr, &dv) in knowns.iter().zip(dv_known) {
             let var = self.lookup(call, vr, Kind::Real)?;
-            let Some(i) = CONTINUOUS_STATES.iter().position(|&s| s == var) else {
-                let message = format!("{} is not a continuous state: the knowns must be states", Self::describe(var));
-                return Err(self.fail(call, &message));
-            };
             if !dv.is_finite() {
                 return Err(self.fail(call, &format!("dvKnown for {} = {dv} is not finite", Self::describe(var))));
             }
-            direction[i] += dv;
+            match (CONTINUOUS_STATES.iter().position(|&s| s == var), slot(var)) {
+                (Some(i), _) => direction[i] += dv,
+                (None, Slot::Input(field)) => input_direction.push((field, dv)),
+                _ => {
+                    let message =
+                        format!("{} is neither a continuous state nor a continuous input", Self::describe(var));
+                    return Err(self.fail(call, &message));
+                }
+            }
         }
         let e = self.exchange_for(call)?;
-        let mut wanted: Vec<(Var, Slot)> = Vec::with_capacity(unknowns.len());
+        let mut wanted: Vec<Slot> = Vec::with_capacity(unknowns.len());
         for &vr in unknowns {
             let var = self.lookup(call, vr, Kind::Real)?;
             let slot = slot(var);
@@ -200,27 +213,49 @@ impl Instance {
                 let message = format!("{} is no output, state or derivative", Self::describe(var));
                 return Err(self.fail(call, &message));
             }
-            wanted.push((var, slot));
+            wanted.push(slot);
         }
-        let needs_difference = wanted.iter().any(|(_, slot)| !matches!(slot, Slot::Derivative(_)));
-        let jacobian = e.hybrid.jacobian(e.t, &e.x);
-        // A step of 1e-7 of the nominals along the direction, for the rest.
+        // Steps of 1e-7 relative along the direction: of the states' nominals,
+        // of the inputs' magnitudes (at least 1 in their unit).
         let nominals = e.hybrid.nominals();
-        let size = (0..NX).map(|i| (direction[i] / nominals[i]).abs()).fold(0.0, f64::max);
+        let inputs = e.hybrid.plant().inputs;
+        let state_size = (0..NX).map(|i| (direction[i] / nominals[i]).abs()).fold(0.0, f64::max);
+        let input_size = input_direction
+            .iter()
+            .map(|&(field, dv)| (dv / field(&mut inputs.clone()).abs().max(1.0)).abs())
+            .fold(0.0, f64::max);
+        let size = state_size.max(input_size);
         let h = if size > 0.0 { 1e-7 / size } else { 0.0 };
-        let shifted = |sign: f64| -> States { std::array::from_fn(|i| e.x[i] + sign * h * direction[i]) };
-        let (up, down) = (shifted(1.0), shifted(-1.0));
-        let (out_up, out_down) = if needs_difference && h > 0.0 {
-            (e.hybrid.outputs(e.t, &up), e.hybrid.outputs(e.t, &down))
-        } else {
-            Default::default()
+        let shifted = |sign: f64, with_states: bool| -> (Hybrid, States) {
+            let mut hybrid = e.hybrid;
+            let mut moved = inputs;
+            for &(field, dv) in &input_direction {
+                *field(&mut moved) += sign * h * dv;
+            }
+            hybrid.set_inputs(moved);
+            let scale = if with_states { sign * h } else { 0.0 };
+            (hybrid, std::array::from_fn(|i| e.x[i] + scale * direction[i]))
         };
-        for ((_, slot), value) in wanted.iter().zip(dv_unknown.iter_mut()) {
+        let (up, down) = (shifted(1.0, true), shifted(-1.0, true));
+        let (out_up, out_down) = (up.0.outputs(e.t, &up.1), down.0.outputs(e.t, &down.1));
+        // Derivatives: the states' part exactly, the inputs' part by differences.
+        let jacobian = e.hybrid.jacobian(e.t, &e.x);
+        let (inputs_up, inputs_down) = (shifted(1.0, false), shifted(-1.0, false));
+        let (dx_up, dx_down) = if input_direction.is_empty() || h == 0.0 {
+            ([0.0; NX], [0.0; NX])
+        } else {
+            (inputs_up.0.derivatives(e.t, &e.x), inputs_down.0.derivatives(e.t, &e.x))
+        };
+        let difference = |a: f64, b: f64| if h > 0.0 { (a - b) / (2.0 * h) } else { 0.0 };
+        for (slot, value) in wanted.iter().zip(dv_unknown.iter_mut()) {
             *value = match *slot {
-                Slot::Derivative(row) => (0..NX).map(|col| jacobian[(row, col)] * direction[col]).sum(),
+                Slot::Derivative(row) => {
+                    let states: f64 = (0..NX).map(|col| jacobian[(row, col)] * direction[col]).sum();
+                    states + difference(dx_up[row], dx_down[row])
+                }
                 Slot::State(i) => direction[i],
-                Slot::RealOutput(read) if h > 0.0 => (read(&out_up) - read(&out_down)) / (2.0 * h),
-                _ => 0.0,
+                Slot::RealOutput(read) => difference(read(&out_up), read(&out_down)),
+                _ => unreachable!("checked above"),
             };
         }
         Ok(())
