@@ -10,6 +10,9 @@ use crate::model::Inputs;
 use crate::simulation::Event;
 use crate::variables::{slot, Kind, Slot, CONTINUOUS_STATES};
 
+/// How a continuous input is reached in the inputs.
+type InputField = fn(&mut Inputs) -> &mut f64;
+
 /// What `fmi2NewDiscreteStates` reports.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EventInfo {
@@ -188,7 +191,7 @@ impl Instance {
         }
         self.check(call)?;
         let mut direction: States = [0.0; NX];
-        let mut input_direction: Vec<(fn(&mut Inputs) -> &mut f64, f64)> = Vec::new();
+        let mut input_direction: Vec<(InputField, f64)> = Vec::new();
         for (&vr, &dv) in knowns.iter().zip(dv_known) {
             let var = self.lookup(call, vr, Kind::Real)?;
             if !dv.is_finite() {
