@@ -1,0 +1,360 @@
+"""One process's side of a study: load the FMU, run batches of runs, reduce each to metrics.
+
+A batch instantiates the FMU once and resets it between runs, so that a run
+costs what the FMU costs plus a thin loop: the loop calls fmi2DoStep and
+fmi2GetReal/fmi2GetInteger directly (ctypes functions with prepared
+arguments, writing into one numpy buffer) instead of through fmpy's
+per-call wrappers, which build new ctypes arrays on every call.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import math
+import os
+import shutil
+import tempfile
+import time
+from ctypes import byref, c_double, c_int, c_size_t, c_void_p
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+from .metrics import METRICS, metrics_of
+
+# Outputs the metrics need, read at every communication point.
+REAL_OUTPUTS = ("p1", "p2", "v_conv", "M_M", "Q1", "Q2", "alpha")
+INTEGER_OUTPUTS = ("passes",)
+
+FMI2_OK, FMI2_WARNING = 0, 1
+STATUS_NAMES = ("ok", "warning", "discard", "error", "fatal", "pending")
+
+_loaded: dict[str, "LoadedFMU"] = {}
+
+
+class LoadedFMU:
+    """An FMU unpacked once per process: its directory and model description."""
+
+    def __init__(self, data: bytes):
+        self.sha256 = hashlib.sha256(data).hexdigest()
+        self.tmpdir = tempfile.mkdtemp(prefix="shell_conveyor_study_")
+        path = os.path.join(self.tmpdir, "model.fmu")
+        with open(path, "wb") as fh:
+            fh.write(data)
+        self.model_description = read_model_description(path)
+        self.unzipdir = extract(path, unzipdir=os.path.join(self.tmpdir, "unzipped"))
+
+    def close(self) -> None:
+        shutil.rmtree(self.tmpdir, ignore_errors=True)
+
+
+def load_fmu(data: bytes) -> LoadedFMU:
+    """The FMU from its bytes, unpacked at most once in this process."""
+    key = hashlib.sha256(data).hexdigest()
+    fmu = _loaded.get(key)
+    if fmu is None:
+        fmu = _loaded[key] = LoadedFMU(data)
+    return fmu
+
+
+class RunFailed(Exception):
+    """A run the FMU refused or could not finish; the message is the FMU's."""
+
+
+class Timing:
+    """Seconds spent in the FMU's calls and in the whole run (profile mode splits them)."""
+
+    def __init__(self):
+        self.lifecycle = 0.0  # instantiate/reset, setupExperiment, set values, initialization
+        self.do_step = 0.0
+        self.get = 0.0
+        self.total = 0.0
+        self.runs = 0
+
+    def as_dict(self) -> dict:
+        return dict(vars(self))
+
+
+class Runner:
+    """One FMU instance that runs one scenario after the other, reset in between."""
+
+    def __init__(self, fmu: LoadedFMU, instance_name: str = "study", profile: bool = False):
+        self.fmu = fmu
+        md = fmu.model_description
+        self.variables = {v.name: v for v in md.modelVariables}
+        self.guid = md.guid
+        self.profile = profile
+        self.timing = Timing()
+        self.messages: list[tuple[int, str]] = []
+        self._callbacks = self._make_callbacks()
+        self.slave = FMU2Slave(guid=md.guid, unzipDirectory=fmu.unzipdir,
+                               modelIdentifier=md.coSimulation.modelIdentifier,
+                               instanceName=instance_name)
+        self.instantiated = False
+        self._prepare_raw_calls()
+        de = md.defaultExperiment
+        self.default_tolerance = float(de.tolerance) if de is not None and de.tolerance else 1e-6
+
+    # --- set-up ---------------------------------------------------------------
+
+    def _make_callbacks(self):
+        def logger(env, instance, status, category, message):
+            self.messages.append((int(status), message.decode("utf-8", "replace")))
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = defaultCallbacks.allocateMemory
+        cb.freeMemory = defaultCallbacks.freeMemory
+        try:  # fmpy formats the variadic message through a C proxy
+            from fmpy.logging import addLoggerProxy
+            addLoggerProxy(byref(cb))
+        except Exception:  # pragma: no cover - the FMU's messages carry no % arguments
+            pass
+        return cb
+
+    def _prepare_raw_calls(self) -> None:
+        dll = self.slave.dll
+        # dll[name] gives a fresh function object, so fmpy's own (wrapped) ones stay as they are.
+        self._do_step = dll["fmi2DoStep"]
+        self._do_step.argtypes = [c_void_p, c_double, c_double, c_int]
+        self._do_step.restype = c_int
+        self._get_real = dll["fmi2GetReal"]
+        self._get_real.argtypes = [c_void_p, c_void_p, c_size_t, c_void_p]
+        self._get_real.restype = c_int
+        self._get_integer = dll["fmi2GetInteger"]
+        self._get_integer.argtypes = [c_void_p, c_void_p, c_size_t, c_void_p]
+        self._get_integer.restype = c_int
+        self._set_real = dll["fmi2SetReal"]
+        self._set_real.argtypes = [c_void_p, c_void_p, c_size_t, c_void_p]
+        self._set_real.restype = c_int
+        self._real_vrs = (ctypes.c_uint * len(REAL_OUTPUTS))(
+            *[self.variables[n].valueReference for n in REAL_OUTPUTS])
+        self._int_vrs = (ctypes.c_uint * len(INTEGER_OUTPUTS))(
+            *[self.variables[n].valueReference for n in INTEGER_OUTPUTS])
+        self._command_vr = (ctypes.c_uint * 1)(self.variables["valve_command"].valueReference)
+        self._command_value = (c_double * 1)()
+
+    def close(self) -> None:
+        if self.instantiated:
+            try:
+                self.slave.terminate()
+            except Exception:
+                pass
+            self.slave.freeInstance()
+            self.instantiated = False
+
+    # --- one run --------------------------------------------------------------
+
+    def _fmu_error(self, call: str, status: int | None = None) -> RunFailed:
+        errors = [m for s, m in self.messages if s >= 2] or [m for _, m in self.messages]
+        what = f"{call} returned {STATUS_NAMES[status]}" if status is not None else f"{call} failed"
+        return RunFailed(f"{what}: {' | '.join(errors)}" if errors else what)
+
+    def _start(self, values: dict, tolerance: float | None) -> None:
+        """Instantiate (first run) or reset, then set the values and initialize."""
+        s = self.slave
+        try:
+            if not self.instantiated:
+                s.instantiate(callbacks=self._callbacks, loggingOn=False)
+                self.instantiated = True
+                # Only warnings and errors reach the logger; no debug categories.
+                s.setDebugLogging(False, [])
+            else:
+                s.reset()
+        except FMICallException:
+            # An instance that cannot be reset is replaced by a new one.
+            self.close()
+            self.messages.clear()
+            s.instantiate(callbacks=self._callbacks, loggingOn=False)
+            self.instantiated = True
+            s.setDebugLogging(False, [])
+        self.messages.clear()
+        call = "fmi2SetupExperiment"
+        try:
+            s.setupExperiment(tolerance=tolerance or self.default_tolerance, startTime=0.0)
+            for name, value in values.items():
+                call = f"setting {name} = {value!r}"
+                self._set(name, value)
+            call = "fmi2EnterInitializationMode"
+            s.enterInitializationMode()
+            call = "fmi2ExitInitializationMode"
+            s.exitInitializationMode()
+        except FMICallException as e:
+            raise self._fmu_error(call, e.status) from None
+
+    def _set(self, name: str, value) -> None:
+        v = self.variables[name]
+        if v.type == "Real":
+            self.slave.setReal([v.valueReference], [float(value)])
+        elif v.type in ("Integer", "Enumeration"):
+            self.slave.setInteger([v.valueReference], [int(value)])
+        elif v.type == "Boolean":
+            self.slave.setBoolean([v.valueReference], [bool(value)])
+        else:
+            raise RunFailed(f"{name}: variables of type {v.type} cannot be set by a study")
+
+    def check(self, values: dict, scenario: dict) -> None:
+        """Instantiate or reset and initialize with the values; RunFailed if the FMU refuses."""
+        self._start(values, scenario.get("tolerance"))
+
+    def run(self, values: dict, scenario: dict) -> dict:
+        """One run: the metrics (and ok/error) as a dict. Never raises for the FMU's errors."""
+        t0 = time.perf_counter()
+        try:
+            trace, t_step = self._simulate(values, scenario)
+            result = metrics_of(trace, t_step, self._alpha_e(values), self._value("p0", values))
+            result.update(ok=True, error="")
+        except RunFailed as e:
+            result = {name: math.nan for name in METRICS}
+            result.update(ok=False, error=str(e))
+        self.timing.total += time.perf_counter() - t0
+        self.timing.runs += 1
+        return result
+
+    def _value(self, name: str, values: dict) -> float:
+        """A parameter's value in this run: set by the study, else its start value."""
+        if name in values:
+            return float(values[name])
+        return float(self.variables[name].start)
+
+    def _alpha_e(self, values: dict) -> float:
+        """Half angle of engagement, pi/2 - pi/n_slots, for locating the pass end."""
+        return math.pi / 2.0 - math.pi / self._value("n_slots", values)
+
+    def _simulate(self, values: dict, scenario: dict):
+        """Runs the scenario; returns (trace dict of arrays, communication step)."""
+        h = float(scenario["step"])
+        tl = time.perf_counter()
+        self._start(values, scenario.get("tolerance"))
+        self.timing.lifecycle += time.perf_counter() - tl
+
+        kind = scenario["kind"]
+        if kind == "paper":
+            n_steps = int(round(float(scenario["stop_time"]) / h))
+            schedule = None
+        elif kind == "stop_and_go":
+            n_passes, pause = int(scenario["passes"]), float(scenario["pause"])
+            pause_steps = max(1, int(round(pause / h)))
+            n_steps = int(round(float(scenario["t_max"]) / h))
+            schedule = (n_passes, pause_steps)
+        else:
+            raise ValueError(f"unknown scenario {kind!r}")
+
+        n_real = len(REAL_OUTPUTS)
+        reals = np.empty((n_steps + 1, n_real))
+        ints = np.empty((n_steps + 1, len(INTEGER_OUTPUTS)), dtype=np.int32)
+        command = np.empty(n_steps + 1)
+        comp = self.slave.component
+        do_step, get_real, get_integer = self._do_step, self._get_real, self._get_integer
+        rvr, ivr = ctypes.addressof(self._real_vrs), ctypes.addressof(self._int_vrs)
+        rbase, rstride = reals.ctypes.data, reals.strides[0]
+        ibase, istride = ints.ctypes.data, ints.strides[0]
+        open_command = float(values.get("valve_command", 1.0))
+        u = open_command
+        profile = self.profile
+        clock = time.perf_counter
+        t_get = t_step = 0.0
+
+        def get(k):
+            if get_real(comp, rvr, n_real, rbase + k * rstride) > FMI2_WARNING:
+                raise self._fmu_error("fmi2GetReal", 3)
+            if get_integer(comp, ivr, 1, ibase + k * istride) > FMI2_WARNING:
+                raise self._fmu_error("fmi2GetInteger", 3)
+
+        get(0)
+        command[0] = u
+        passes0 = int(ints[0, 0])
+        done, reopen_at, end_at = 0, -1, n_steps
+        k = 0
+        while k < end_at:
+            t = k * h
+            if profile:
+                c0 = clock()
+                status = do_step(comp, t, (k + 1) * h - t, 1)
+                c1 = clock()
+                get(k + 1)
+                c2 = clock()
+                t_step += c1 - c0
+                t_get += c2 - c1
+            else:
+                status = do_step(comp, t, (k + 1) * h - t, 1)
+                get(k + 1)
+            if status > FMI2_WARNING:
+                raise self._fmu_error(f"fmi2DoStep at t = {t:.6g} s", status)
+            k += 1
+            if schedule is not None:
+                if u != 0.0 and int(ints[k, 0]) != passes0 + done:
+                    # The pass ended within the last step: close the valve for the pause.
+                    done += 1
+                    u = 0.0
+                    self._set_command(u)
+                    if done >= schedule[0]:
+                        end_at = min(n_steps, k + schedule[1])
+                    else:
+                        reopen_at = k + schedule[1]
+                elif u == 0.0 and k == reopen_at:
+                    u = open_command
+                    self._set_command(u)
+            command[k] = u
+        if schedule is not None and done < schedule[0]:
+            raise RunFailed(f"stop-and-go: only {done} of {schedule[0]} passes within "
+                            f"t_max = {scenario['t_max']} s")
+        self.timing.do_step += t_step
+        self.timing.get += t_get
+        n = k + 1
+        trace = {name: reals[:n, j] for j, name in enumerate(REAL_OUTPUTS)}
+        trace["passes"] = ints[:n, 0] - passes0
+        trace["valve_command"] = command[:n]
+        trace["time"] = np.arange(n) * h
+        return trace, h
+
+    def _set_command(self, u: float) -> None:
+        self._command_value[0] = u
+        status = self._set_real(self.slave.component, ctypes.addressof(self._command_vr), 1,
+                                ctypes.addressof(self._command_value))
+        if status > FMI2_WARNING:
+            raise self._fmu_error("fmi2SetReal(valve_command)", status)
+
+
+_runners: dict[tuple, Runner] = {}
+
+
+def runner_for(data: bytes, profile: bool = False) -> Runner:
+    """This process's runner for the FMU (one instance per process, reused across batches)."""
+    fmu = load_fmu(data)
+    key = (fmu.sha256, profile)
+    r = _runners.get(key)
+    if r is None:
+        r = _runners[key] = Runner(fmu, instance_name=f"study-{os.getpid()}", profile=profile)
+    return r
+
+
+def run_batch(data: bytes, runs: list[tuple[int, dict]], scenario: dict,
+              profile: bool = False, fresh_instance: bool = False) -> dict:
+    """Runs (run index, values) one after the other in this process.
+
+    Returns {"rows": [{run, metrics...}], "timing": {...}, "pid": ...}. With
+    fresh_instance every run gets a new instance (the serial reference the
+    tests compare the reset-between-runs path against).
+    """
+    if fresh_instance:
+        rows = []
+        timing = Timing()
+        for index, values in runs:
+            r = Runner(load_fmu(data), instance_name=f"fresh-{index}", profile=profile)
+            try:
+                rows.append({"run": index, **r.run(values, scenario)})
+            finally:
+                r.close()
+            for key, value in r.timing.as_dict().items():
+                setattr(timing, key, getattr(timing, key) + value)
+        return {"rows": rows, "timing": timing.as_dict(), "pid": os.getpid()}
+    r = runner_for(data, profile)
+    timing_before = r.timing.as_dict()
+    rows = [{"run": index, **r.run(values, scenario)} for index, values in runs]
+    after = r.timing.as_dict()
+    return {"rows": rows, "timing": {k: after[k] - timing_before[k] for k in after},
+            "pid": os.getpid()}

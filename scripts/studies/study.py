@@ -1,0 +1,276 @@
+"""Running a study on Dask: batches of runs as tasks, results written as they arrive.
+
+Each finished batch is written at once to DIR/parts/ (one Parquet file per
+batch, written to a temporary name and renamed, so a part is whole or
+absent); DIR/sweep.parquet is assembled from the parts at the end. A rerun
+with resume=True reads the parts, checks that they belong to the same study
+(fingerprint of the FMU and the runs) and submits only the missing runs. A
+worker that dies takes its running task with it; the scheduler gives the
+task to another worker, so every row arrives.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import sys
+import tempfile
+import time
+import uuid
+import zipfile
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.csv as pacsv
+import pyarrow.parquet as pq
+
+from .metrics import METRICS
+from .runner import run_batch
+from .spec import Study, StudyError
+
+PARTS = "parts"
+STUDY_FILE = "study.json"
+TABLE = "sweep.parquet"
+
+
+class FMUFile:
+    """The FMU the study runs: its bytes (shipped to the workers) and identity."""
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise StudyError(f"FMU not found: {self.path} (build it with scripts/build_fmu.sh)")
+        self.data = self.path.read_bytes()
+        from .runner import load_fmu
+        self.loaded = load_fmu(self.data)
+        md = self.loaded.model_description
+        self.model_description = md
+        self.guid = md.guid
+        self.version = md.version or ""
+        self.sha256 = self.loaded.sha256
+
+
+def _arrow_type(variable):
+    return {"Real": pa.float64(), "Integer": pa.int64(), "Enumeration": pa.int64(),
+            "Boolean": pa.bool_()}[variable.type]
+
+
+def table_schema(study: Study, fmu: FMUFile) -> pa.Schema:
+    variables = {v.name: v for v in fmu.model_description.modelVariables}
+    fields = [pa.field("run", pa.int64())]
+    for name in study.columns:
+        v = variables[name]
+        unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None) or ""
+        fields.append(pa.field(name, _arrow_type(v),
+                               metadata={"unit": unit, "description": v.description or ""}))
+    for name, (description, unit) in METRICS.items():
+        fields.append(pa.field(name, pa.float64(), metadata={"unit": unit, "description": description}))
+    fields += [pa.field("ok", pa.bool_()), pa.field("error", pa.string()),
+               pa.field("fmu_guid", pa.string()), pa.field("fmu_version", pa.string())]
+    meta = {"scenario": json.dumps(study.scenario), "kind": study.kind,
+            "seed": json.dumps(study.seed), "fmu_sha256": fmu.sha256,
+            "fmu_model_name": fmu.model_description.modelName or ""}
+    return pa.schema(fields, metadata=meta)
+
+
+def rows_to_table(rows: list[dict], study: Study, fmu: FMUFile, schema: pa.Schema) -> pa.Table:
+    columns = {name: [] for name in schema.names}
+    for row in rows:
+        values = study.runs[row["run"]]
+        for name in schema.names:
+            if name == "fmu_guid":
+                columns[name].append(fmu.guid)
+            elif name == "fmu_version":
+                columns[name].append(fmu.version)
+            elif name in row:
+                columns[name].append(row[name])
+            else:
+                columns[name].append(values[name])
+    return pa.table({n: pa.array(columns[n], type=schema.field(n).type) for n in schema.names},
+                    schema=schema)
+
+
+# --- parts on disk -------------------------------------------------------------
+
+def _write_atomic(table: pa.Table, path: Path) -> None:
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
+    pq.write_table(table, tmp)
+    os.replace(tmp, path)
+
+
+def _prepare_parts(out: Path, fingerprint: str, resume: bool) -> tuple[Path, set]:
+    """The parts directory and the runs it already holds (resume) or none (fresh start)."""
+    parts = out / PARTS
+    marker = parts / STUDY_FILE
+    if parts.is_dir() and resume:
+        if not marker.is_file() or json.loads(marker.read_text()).get("fingerprint") != fingerprint:
+            raise StudyError(f"--resume: {parts} holds the parts of a different study "
+                             f"(other runs, scenario or FMU); start without --resume")
+        done = set()
+        for f in sorted(parts.glob("part-*.parquet")):
+            done.update(pq.read_table(f, columns=["run"]).column("run").to_pylist())
+        return parts, done
+    if parts.is_dir():
+        for f in parts.glob("part-*.parquet"):
+            f.unlink()
+    parts.mkdir(parents=True, exist_ok=True)
+    marker.write_text(json.dumps({"fingerprint": fingerprint}))
+    return parts, set()
+
+
+def assemble(out: Path, schema: pa.Schema, n_runs: int, csv: bool = False) -> pa.Table:
+    """DIR/sweep.parquet from the parts: one row per run, ordered by run."""
+    files = sorted((out / PARTS).glob("part-*.parquet"))
+    tables = [pq.read_table(f).cast(schema) for f in files]
+    table = pa.concat_tables(tables) if tables else schema.empty_table()
+    table = table.sort_by("run")
+    runs = table.column("run").to_pylist()
+    if runs != list(range(n_runs)):
+        missing = sorted(set(range(n_runs)) - set(runs))
+        raise RuntimeError(f"the parts hold {len(runs)} rows for {n_runs} runs "
+                           f"(missing {missing[:10]}{'...' if len(missing) > 10 else ''})")
+    table = table.replace_schema_metadata(schema.metadata)
+    _write_atomic(table, out / TABLE)
+    if csv:
+        pacsv.write_csv(table, out / "sweep.csv")
+    return table
+
+
+# --- progress ------------------------------------------------------------------
+
+class Progress:
+    """A one-line progress bar on stderr (a line per 10 % when not a terminal)."""
+
+    def __init__(self, total: int, done: int = 0, enabled: bool = True, stream=None):
+        self.total, self.done, self.enabled = total, done, enabled
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty()
+        self.start = time.perf_counter()
+        self.start_done = done
+        self.failed = 0
+        self._last_decile = -1
+        self._show()
+
+    def update(self, n: int, failed: int = 0) -> None:
+        self.done += n
+        self.failed += failed
+        self._show()
+
+    def _show(self) -> None:
+        if not self.enabled or self.total == 0:
+            return
+        frac = self.done / self.total
+        elapsed = time.perf_counter() - self.start
+        rate = (self.done - self.start_done) / elapsed if elapsed > 0 else 0.0
+        eta = (self.total - self.done) / rate if rate > 0 else math.inf
+        width = 30
+        bar = "#" * int(frac * width) + "." * (width - int(frac * width))
+        line = (f"[{bar}] {self.done}/{self.total} runs, {rate:.1f} runs/s"
+                + (f", ETA {eta:.0f} s" if math.isfinite(eta) and self.done < self.total else "")
+                + (f", {self.failed} failed" if self.failed else ""))
+        if self.tty:
+            self.stream.write("\r" + line + ("\n" if self.done >= self.total else ""))
+            self.stream.flush()
+        elif int(frac * 10) != self._last_decile:
+            self._last_decile = int(frac * 10)
+            self.stream.write(line + "\n")
+            self.stream.flush()
+
+
+# --- cluster -------------------------------------------------------------------
+
+def package_zip() -> Path:
+    """This package as a zip, for workers of an existing cluster that lack it."""
+    here = Path(__file__).resolve().parent
+    path = Path(tempfile.mkdtemp(prefix="study_pkg_")) / "studies.zip"
+    with zipfile.ZipFile(path, "w") as z:
+        for f in sorted(here.glob("*.py")):
+            z.write(f, f"{here.name}/{f.name}")
+    return path
+
+
+def local_cluster(workers: int | None = None):
+    """A LocalCluster on loopback: one single-threaded worker process per core."""
+    from dask.distributed import LocalCluster
+    n = workers or os.cpu_count() or 1
+    return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                        dashboard_address=None, silence_logs=logging.ERROR)
+
+
+def default_batch_size(n_runs: int, n_workers: int) -> int:
+    """About four tasks per worker (balance, and room for a lost task), at most 32 runs each."""
+    return max(1, min(32, math.ceil(n_runs / max(1, 4 * n_workers))))
+
+
+def run_study(study: Study, fmu: FMUFile, out: str | os.PathLike, client=None,
+              workers: int | None = None, scheduler: str | None = None,
+              batch_size: int | None = None, resume: bool = False, csv: bool = False,
+              progress: bool = True, on_part=None) -> pa.Table:
+    """Runs the study on Dask and returns the assembled table (also in DIR/sweep.parquet).
+
+    client: an existing dask.distributed.Client (the caller closes it);
+    else scheduler (address of a running cluster) or a new LocalCluster
+    with `workers` processes. on_part(client, n_done) is called after each
+    part is written (the tests use it to kill a worker mid-sweep).
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    fingerprint = study.fingerprint(fmu.sha256)
+    schema = table_schema(study, fmu)
+    parts, done = _prepare_parts(out, fingerprint, resume)
+    todo = [i for i in range(len(study.runs)) if i not in done]
+
+    owned = []
+    if todo:
+        if client is None:
+            from dask.distributed import Client
+            if scheduler:
+                client = Client(scheduler)
+                owned.append(client)
+                client.upload_file(str(package_zip()))
+            else:
+                cluster = local_cluster(workers)
+                client = Client(cluster)
+                owned += [client, cluster]
+        try:
+            _run_on(client, study, fmu, schema, parts, todo, batch_size, progress, len(done),
+                    on_part)
+        finally:
+            for thing in owned:
+                thing.close()
+    return assemble(out, schema, len(study.runs), csv=csv)
+
+
+def _run_on(client, study, fmu, schema, parts, todo, batch_size, progress, n_done, on_part):
+    from dask.distributed import as_completed
+
+    n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+    size = batch_size or default_batch_size(len(todo), n_workers)
+    batches = [todo[i:i + size] for i in range(0, len(todo), size)]
+    data = client.scatter(fmu.data, broadcast=True, hash=False)
+    tag = uuid.uuid4().hex[:8]
+    futures = [
+        client.submit(run_batch, data, [(i, study.runs[i]) for i in batch], study.scenario,
+                      key=f"study-batch-{tag}-{k}", retries=2, pure=False)
+        for k, batch in enumerate(batches)
+    ]
+    bar = Progress(len(study.runs), n_done, enabled=progress)
+    written = 0
+    for future in as_completed(futures):
+        result = future.result()
+        rows = result["rows"]
+        table = rows_to_table(rows, study, fmu, schema)
+        _write_atomic(table, parts / f"part-{tag}-{future.key.rsplit('-', 1)[1]:0>6}.parquet")
+        written += 1
+        bar.update(len(rows), failed=sum(not r["ok"] for r in rows))
+        if on_part is not None:
+            on_part(client, written)
+
+
+def serial_rows(study: Study, fmu: FMUFile, fresh_instance: bool = True) -> list[dict]:
+    """All runs in this process, one after the other (the reference the tests compare with)."""
+    return run_batch(fmu.data, list(enumerate(study.runs)), study.scenario,
+                     fresh_instance=fresh_instance)["rows"]
+
