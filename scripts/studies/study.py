@@ -196,7 +196,7 @@ def local_cluster(workers: int | None = None):
     from dask.distributed import LocalCluster
     n = workers or os.cpu_count() or 1
     return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                        dashboard_address=None, silence_logs=logging.ERROR)
+                        dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
 
 
 def default_batch_size(n_runs: int, n_workers: int) -> int:
