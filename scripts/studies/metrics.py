@@ -10,8 +10,8 @@ import numpy as np
 METRICS = {
     "pass_end_s": ("end of the first roller pass", "s"),
     "p1_max_Pa": ("maximum inlet pressure p1", "Pa"),
-    "p_min_Pa": ("minimum of p1 and p2 once both lines have filled to the tank pressure p0 "
-                 "(cavitation margin)", "Pa"),
+    "p_min_Pa": ("minimum of p1 and p2 after the start transient (lines filled above the tank "
+                 "pressure p0, p1 past its start peak): the cavitation margin", "Pa"),
     "v_max_m_s": ("maximum conveyor velocity", "m/s"),
     "M_M_absmax_Nm": ("maximum |motor torque|", "N·m"),
     "E_hyd_J": ("hydraulic energy into the motor lines per completed pass", "J"),
@@ -64,12 +64,23 @@ def pass_ends(trace: dict, alpha_e: float) -> list[float]:
     return ends
 
 
+def start_transient_end(p1: np.ndarray, p2: np.ndarray, p0: float) -> int:
+    """Index from which the cavitation margin counts: both lines filled above the
+    tank pressure p0 and p1 past its first maximum (the start overshoot).
+
+    The lines start empty (0 Pa); filling them is not a cavitation risk.
+    """
+    filled = (p1 >= p0) & (p2 >= p0)
+    falling = np.zeros(len(p1), dtype=bool)
+    falling[:-1] = p1[1:] < p1[:-1]
+    after = np.flatnonzero(filled & falling)
+    return int(after[0]) if len(after) else 0
+
+
 def metrics_of(trace: dict, step: float, alpha_e: float, p0: float) -> dict:
     t = trace["time"]
     p1, p2 = trace["p1"], trace["p2"]
-    # The lines start empty (0 Pa); their filling is not a cavitation risk.
-    filled = np.flatnonzero((p1 >= p0) & (p2 >= p0))
-    k0 = int(filled[0]) if len(filled) else 0
+    k0 = start_transient_end(p1, p2, p0)
     ends = pass_ends(trace, alpha_e)
     m_m = trace["M_M"]
     i_m = int(np.argmax(np.abs(m_m)))
