@@ -27,3 +27,7 @@ for dof in (1, 2):
         samples.append(time.perf_counter() - start)
     print(f"| dof {dof} | {sorted(samples)[2] * 1e3:.0f} | see the table above |")
 PY
+echo
+echo "Design studies, through fmpy and Dask (scripts/sweep.py --bench):"
+echo
+.venv/bin/python scripts/sweep.py --bench

@@ -5,11 +5,13 @@ The paper's scenario (valve open from t = 0, 4 s, communication step
 1 and 2: serial in-process runs with every FMI call timed (the split of a
 run's time), then the same study through sweep's Dask path with 1 and 2
 local workers (wall time from submitting to the assembled table, the
-cluster already up and the FMU loaded on every worker). Prints Markdown.
+cluster already up and the FMU loaded on every worker); rates are the best
+of three repeats. Prints Markdown.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import tempfile
@@ -20,6 +22,8 @@ from .spec import build_study, scenario_dict
 from .study import local_cluster, run_study
 
 N_RUNS = 96
+# The machine may be shared: the best of a few repeats is the least disturbed one.
+REPEATS = 3
 
 
 def _study(fmu, dof: int, step: float, n: int):
@@ -35,9 +39,12 @@ def _split(fmu, study) -> dict:
     per_run = {k: t[k] / n * 1e3 for k in ("lifecycle", "do_step", "get", "total")}
     per_run["fmu"] = per_run["lifecycle"] + per_run["do_step"] + per_run["get"]
     per_run["rest"] = per_run["total"] - per_run["fmu"]
-    start = time.perf_counter()
-    run_batch(fmu.data, list(enumerate(study.runs)), study.scenario)
-    per_run["serial_runs_per_s"] = len(study.runs) / (time.perf_counter() - start)
+    best = math.inf
+    for _ in range(REPEATS):
+        start = time.perf_counter()
+        run_batch(fmu.data, list(enumerate(study.runs)), study.scenario)
+        best = min(best, time.perf_counter() - start)
+    per_run["serial_runs_per_s"] = len(study.runs) / best
     return per_run
 
 
@@ -49,9 +56,12 @@ def _dask_rate(fmu, study, workers: int) -> float:
     try:
         client.run(load_fmu, fmu.data)  # every worker unpacks the FMU before the clock starts
         run_study(study, fmu, out, client=client, progress=False)  # warm-up
-        start = time.perf_counter()
-        run_study(study, fmu, out, client=client, progress=False)
-        return len(study.runs) / (time.perf_counter() - start)
+        best = math.inf
+        for _ in range(REPEATS):
+            start = time.perf_counter()
+            run_study(study, fmu, out, client=client, progress=False)
+            best = min(best, time.perf_counter() - start)
+        return len(study.runs) / best
     finally:
         client.close()
         cluster.close()
@@ -61,7 +71,8 @@ def _dask_rate(fmu, study, workers: int) -> float:
 def main(fmu, args) -> int:
     step = args.step
     print(f"Machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the start; "
-          f"paper scenario, 4 s, communication step {step:g} s, {N_RUNS} runs (grid over f)")
+          f"paper scenario, 4 s, communication step {step:g} s, {N_RUNS} runs (grid over f), "
+          f"best of {REPEATS}")
     print()
     print("| quantity | dof 1 | dof 2 |")
     print("|---|---|---|")

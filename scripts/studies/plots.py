@@ -83,7 +83,7 @@ def histograms(table: pa.Table, out: Path, quantiles=(0.05, 0.5, 0.95)) -> list[
             for q, value in zip(quantiles, np.quantile(values, quantiles)):
                 ax.axvline(value, color="k", ls="--", lw=1)
                 ax.text(value, ax.get_ylim()[1] * 0.95, f" {q:.0%}: {value:.4g}", rotation=90,
-                        va="top", fontsize=8)
+                        va="top", ha="right", fontsize=8)
         ax.set_xlabel(f"{title} [{unit}]")
         ax.set_ylabel("runs")
         ax.set_title(f"{title}: {len(values)} of {table.num_rows} runs with a completed pass",

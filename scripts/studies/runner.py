@@ -9,6 +9,7 @@ per-call wrappers, which build new ctypes arrays on every call.
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import hashlib
 import math
@@ -57,6 +58,7 @@ def load_fmu(data: bytes) -> LoadedFMU:
     fmu = _loaded.get(key)
     if fmu is None:
         fmu = _loaded[key] = LoadedFMU(data)
+        atexit.register(fmu.close)
     return fmu
 
 

@@ -15,6 +15,7 @@ import json
 import logging
 import math
 import os
+import shutil
 import sys
 import tempfile
 import time
@@ -229,7 +230,11 @@ def run_study(study: Study, fmu: FMUFile, out: str | os.PathLike, client=None,
             if scheduler:
                 client = Client(scheduler)
                 owned.append(client)
-                client.upload_file(str(package_zip()))
+                package = package_zip()
+                try:
+                    client.upload_file(str(package))
+                finally:
+                    shutil.rmtree(package.parent, ignore_errors=True)
             else:
                 cluster = local_cluster(workers)
                 client = Client(cluster)

@@ -2,10 +2,15 @@
 for bit, survives a killed worker, resumes, draws reproducible samples, refuses bad
 studies before any run, and records a failing run with the FMU's message."""
 
+import json
 import math
 import os
 import signal
 import struct
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -213,3 +218,39 @@ def test_stop_and_go_first_pass_equals_the_paper_scenario(fmu):
         # Until the first pass ends the valve is open in both: the same pass end, bit for bit.
         assert cycle["pass_end_s"] == paper["pass_end_s"]
         assert cycle["p1_max_Pa"] >= paper["p1_max_Pa"] * (1 - 1e-12)
+
+
+def test_an_existing_cluster_by_address(fmu, fmu_path, tmp_path):
+    """A scheduler and a worker started apart from the study (the worker without the
+    study's code on its path): the study ships FMU and code, the rows equal serial runs."""
+    dask = str(Path(sys.executable).with_name("dask"))
+    scheduler_file = tmp_path / "scheduler.json"
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "cwd": tmp_path}
+    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", "0",
+                               "--dashboard-address", "127.0.0.1:0",
+                               "--scheduler-file", str(scheduler_file)], **quiet)]
+    try:
+        deadline = time.monotonic() + 60
+        while not scheduler_file.is_file() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        time.sleep(0.2)  # the file is written whole, but give it the moment
+        address = json.loads(scheduler_file.read_text())["address"]
+        assert address.startswith("tcp://127.0.0.1:")
+        procs.append(subprocess.Popen([dask, "worker", address, "--host", "127.0.0.1",
+                                       "--nworkers", "1", "--nthreads", "1",
+                                       "--dashboard-address", "127.0.0.1:0"], **quiet))
+        out = tmp_path / "out"
+        code = cli.main(["--fmu", str(fmu_path), "--out", str(out), "--no-progress", "--no-plots",
+                         "--scheduler", address, "--grid", "f=0.05,0.4", LOAD_AXIS])
+        assert code == 0
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in reversed(procs):
+            try:
+                p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+    study = study_of(fmu, grid=["f=0.05,0.4", LOAD_AXIS])
+    assert_rows_equal_serial(pq.read_table(out / "sweep.parquet"), study, fmu)
