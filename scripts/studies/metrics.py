@@ -11,7 +11,7 @@ METRICS = {
     "pass_end_s": ("end of the first roller pass", "s"),
     "p1_max_Pa": ("maximum inlet pressure p1", "Pa"),
     "p_min_Pa": ("minimum of p1 and p2 after the start transient (lines filled above the tank "
-                 "pressure p0, p1 past its start peak): the cavitation margin", "Pa"),
+                 "pressure p0, each past its start peak): the cavitation margin", "Pa"),
     "v_max_m_s": ("maximum conveyor velocity", "m/s"),
     "M_M_absmax_Nm": ("maximum |motor torque|", "N·m"),
     "E_hyd_J": ("hydraulic energy into the motor lines per completed pass", "J"),
@@ -66,15 +66,21 @@ def pass_ends(trace: dict, alpha_e: float) -> list[float]:
 
 def start_transient_end(p1: np.ndarray, p2: np.ndarray, p0: float) -> int:
     """Index from which the cavitation margin counts: both lines filled above the
-    tank pressure p0 and p1 past its first maximum (the start overshoot).
+    tank pressure p0 and each past its first maximum (the start overshoot).
 
     The lines start empty (0 Pa); filling them is not a cavitation risk.
     """
-    filled = (p1 >= p0) & (p2 >= p0)
-    falling = np.zeros(len(p1), dtype=bool)
-    falling[:-1] = p1[1:] < p1[:-1]
-    after = np.flatnonzero(filled & falling)
-    return int(after[0]) if len(after) else 0
+    filled = np.flatnonzero((p1 >= p0) & (p2 >= p0))
+    if len(filled) == 0:
+        return 0
+    k = int(filled[0])
+    ends = []
+    for p in (p1, p2):
+        falling = np.flatnonzero(p[k + 1:] < p[k:-1])
+        if len(falling) == 0:
+            return k
+        ends.append(k + int(falling[0]))
+    return max(ends)
 
 
 def metrics_of(trace: dict, step: float, alpha_e: float, p0: float) -> dict:

@@ -193,13 +193,14 @@ def test_metrics_agree_with_fmpy_simulate_fmu(fmu, paper_runs):
         assert row["v_max_m_s"] == pytest.approx(s["v_max_m_s"], rel=1e-9)
         t = result["time"]
         assert row["M_M_absmax_Nm"] == pytest.approx(np.max(np.abs(result["M_M"])), rel=1e-3)
-        # Cavitation margin: after the start peak of p1 (found here by conveyor_cases),
-        # the lines stay above the tank pressure with the valve open.
-        k0 = int(np.searchsorted(t, cc.peak(t, result["p1"])[0])) if case.startswith("empty") else None
-        after = slice(k0, None) if k0 is not None else slice(0, None)
-        if k0 is not None:
-            assert row["p_min_Pa"] == pytest.approx(
-                min(result["p1"][after].min(), result["p2"][after].min()), rel=1e-6)
+        # Cavitation margin: the lowest line pressure after both lines' start peaks
+        # (found here by conveyor_cases; the sample minimum, the sweep refines it between
+        # samples); with the valve open, above the tank pressure.
+        start = t < 0.3
+        t_peaks = max(cc.peak(t, result[p], mask=start)[0] for p in ("p1", "p2"))
+        after = t >= t_peaks
+        assert row["p_min_Pa"] == pytest.approx(
+            min(result["p1"][after].min(), result["p2"][after].min()), rel=2e-5)
         assert params["p0"] < row["p_min_Pa"] < row["p1_max_Pa"]
         # Energy per pass: the motor's mechanical work over the pass is less than the
         # hydraulic energy delivered to it, and within the motor's losses of it.
