@@ -91,12 +91,10 @@ class Runner:
         self.profile = profile
         self.timing = Timing()
         self.messages: list[tuple[int, str]] = []
+        self.instance_name = instance_name
         self._callbacks = self._make_callbacks()
-        self.slave = FMU2Slave(guid=md.guid, unzipDirectory=fmu.unzipdir,
-                               modelIdentifier=md.coSimulation.modelIdentifier,
-                               instanceName=instance_name)
         self.instantiated = False
-        self._prepare_raw_calls()
+        self._new_slave()
         de = md.defaultExperiment
         self.default_tolerance = float(de.tolerance) if de is not None and de.tolerance else 1e-6
 
@@ -116,6 +114,14 @@ class Runner:
         except Exception:  # pragma: no cover - the FMU's messages carry no % arguments
             pass
         return cb
+
+    def _new_slave(self) -> None:
+        """A new FMU2Slave (loads the library) and the loop's direct calls into it."""
+        md = self.fmu.model_description
+        self.slave = FMU2Slave(guid=md.guid, unzipDirectory=self.fmu.unzipdir,
+                               modelIdentifier=md.coSimulation.modelIdentifier,
+                               instanceName=self.instance_name)
+        self._prepare_raw_calls()
 
     def _prepare_raw_calls(self) -> None:
         dll = self.slave.dll
@@ -140,11 +146,12 @@ class Runner:
         self._command_value = (c_double * 1)()
 
     def close(self) -> None:
+        """Frees the instance; fmpy unloads the library with it, so the slave is spent."""
         if self.instantiated:
             try:
                 self.slave.terminate()
             except Exception:
-                pass
+                pass  # an instance in the error state cannot terminate; free it all the same
             self.slave.freeInstance()
             self.instantiated = False
 
@@ -155,24 +162,29 @@ class Runner:
         what = f"{call} returned {STATUS_NAMES[status]}" if status is not None else f"{call} failed"
         return RunFailed(f"{what}: {' | '.join(errors)}" if errors else what)
 
+    def _instantiate(self) -> None:
+        self.messages.clear()
+        try:
+            self.slave.instantiate(callbacks=self._callbacks, loggingOn=False)
+        except Exception:  # fmpy raises a plain Exception when fmi2Instantiate returns NULL
+            raise self._fmu_error("fmi2Instantiate") from None
+        self.instantiated = True
+        # Only warnings and errors reach the logger; no debug categories.
+        self.slave.setDebugLogging(False, [])
+
     def _start(self, values: dict, tolerance: float | None) -> None:
         """Instantiate (first run) or reset, then set the values and initialize."""
+        if not self.instantiated:
+            self._instantiate()
+        else:
+            try:
+                self.slave.reset()
+            except FMICallException:
+                # An instance that cannot be reset is replaced by a new one.
+                self.close()
+                self._new_slave()
+                self._instantiate()
         s = self.slave
-        try:
-            if not self.instantiated:
-                s.instantiate(callbacks=self._callbacks, loggingOn=False)
-                self.instantiated = True
-                # Only warnings and errors reach the logger; no debug categories.
-                s.setDebugLogging(False, [])
-            else:
-                s.reset()
-        except FMICallException:
-            # An instance that cannot be reset is replaced by a new one.
-            self.close()
-            self.messages.clear()
-            s.instantiate(callbacks=self._callbacks, loggingOn=False)
-            self.instantiated = True
-            s.setDebugLogging(False, [])
         self.messages.clear()
         call = "fmi2SetupExperiment"
         try:
@@ -209,7 +221,7 @@ class Runner:
             trace, t_step = self._simulate(values, scenario)
             result = metrics_of(trace, t_step, self._alpha_e(values), self._value("p0", values))
             result.update(ok=True, error="")
-        except RunFailed as e:
+        except (RunFailed, FMICallException) as e:
             result = {name: math.nan for name in METRICS}
             result.update(ok=False, error=str(e))
         self.timing.total += time.perf_counter() - t0
