@@ -83,7 +83,7 @@ def start_transient_end(p1: np.ndarray, p2: np.ndarray, p0: float) -> int:
     return max(ends)
 
 
-def metrics_of(trace: dict, step: float, alpha_e: float, p0: float) -> dict:
+def metrics_of(trace: dict, alpha_e: float, p0: float) -> dict:
     t = trace["time"]
     p1, p2 = trace["p1"], trace["p2"]
     k0 = start_transient_end(p1, p2, p0)

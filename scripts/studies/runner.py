@@ -218,8 +218,8 @@ class Runner:
         """One run: the metrics (and ok/error) as a dict. Never raises for the FMU's errors."""
         t0 = time.perf_counter()
         try:
-            trace, t_step = self._simulate(values, scenario)
-            result = metrics_of(trace, t_step, self._alpha_e(values), self._value("p0", values))
+            trace, _ = self._simulate(values, scenario)
+            result = metrics_of(trace, self._alpha_e(values), self._value("p0", values))
             result.update(ok=True, error="")
         except (RunFailed, FMICallException) as e:
             result = {name: math.nan for name in METRICS}
