@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .metrics import METRICS
 from .spec import SCENARIOS, StudyError, build_study, check_against_fmu, scenario_dict, settable_variables
 from .study import FMUFile, run_study
 
