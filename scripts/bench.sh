@@ -41,3 +41,7 @@ for dof in (1, 2):
         medians.append(sorted(samples)[2] * 1e3)
     print(f"| dof {dof} | {medians[0]:.0f} | {medians[1]:.0f} |")
 PY
+echo
+echo "Design studies, through fmpy and Dask (scripts/sweep.py --bench):"
+echo
+.venv/bin/python scripts/sweep.py --bench

@@ -2,7 +2,7 @@
 # Installs what building and testing need, idempotently: libclang (for the
 # bindgen step of fmi-sys) and valgrind through apt when missing, clippy and
 # rustfmt through rustup, and a Python venv in .venv with fmpy, numpy,
-# matplotlib and pytest.
+# matplotlib, pytest, Dask and pyarrow (scripts/requirements.txt).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
