@@ -452,7 +452,7 @@
     <!-- 75 -->
     <ScalarVariable name="der(phi1)" valueReference="410" causality="local" variability="continuous" initial="calculated"
       description="Rate of the motor shaft angle (= omega1)">
-      <Real unit="rad" derivative="43"/>
+      <Real unit="rad/s" derivative="43"/>
     </ScalarVariable>
     <!-- 76 -->
     <ScalarVariable name="der(omega1)" valueReference="411" causality="local" variability="continuous" initial="calculated"

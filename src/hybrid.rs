@@ -235,7 +235,17 @@ impl Hybrid {
                 update.spool_kink = true;
             }
         }
-        let zone = self.plant.cross.zone_of(x[PHI1]);
+        let (phi, omega) = (x[PHI1], x[OMEGA1]);
+        let mut zone = self.plant.cross.zone_of(phi);
+        // A root finder may stop exactly on the edge it located, where the
+        // angle alone still names the old zone: the motion decides.
+        if zone == self.mode.zone {
+            if phi <= self.mode.zone_lo && omega < 0.0 {
+                zone -= 1;
+            } else if phi >= self.mode.zone_hi && omega > 0.0 {
+                zone += 1;
+            }
+        }
         if zone != self.mode.zone {
             self.mode = self.plant.mode_in_zone(zone, self.mode.valve);
             update.zone_changed = true;

@@ -16,6 +16,17 @@ const SPOOL: usize = 6;
 const FULL_DIRTY: [(&str, f64); 3] = [("m_conveyor", 591.0), ("F_N", 5886.0), ("f", 4250.0 / 5886.0)];
 const EMPTY_CLEAN: [(&str, f64); 3] = [("m_conveyor", 147.75), ("F_N", 1471.5), ("f", 100.0 / 1471.5)];
 
+fn empty_event_info() -> fmi2EventInfo {
+    fmi2EventInfo {
+        newDiscreteStatesNeeded: 0,
+        terminateSimulation: 0,
+        nominalsOfContinuousStatesChanged: 0,
+        valuesOfContinuousStatesChanged: 0,
+        nextEventTimeDefined: 0,
+        nextEventTime: 0.0,
+    }
+}
+
 /// What an importer keeps of a Model Exchange instance.
 struct Importer {
     slave: Slave,
@@ -296,6 +307,41 @@ fn a_step_far_across_edges_lands_in_the_zone_of_the_angle() {
         assert_eq!(flag != 0, engaged, "phi1 = {fraction} passes");
         assert!(me.indicators().iter().all(|&z| z >= 0.0), "inside the new zone");
         assert_eq!(info.valuesOfContinuousStatesChanged, 0);
+    }
+}
+
+#[test]
+fn an_event_exactly_on_an_edge_follows_the_motion() {
+    // An importer's root finder may stop with the angle exactly on the edge:
+    // going back through the start edge leads into the dwell before it.
+    let me = Importer::new("on-edge", &EMPTY_CLEAN, 1);
+    let mut x = me.states();
+    x[SPOOL] = 1.0;
+    me.derivatives_at(0.5, &x);
+    // The angle of the lower edge of the start zone, to the last bit.
+    x[PHI1] -= me.indicators()[0];
+    loop {
+        me.derivatives_at(0.5, &x);
+        if me.indicators()[0] <= 0.0 {
+            break;
+        }
+        x[PHI1] = x[PHI1].next_down();
+    }
+    for (omega, passes, engaged) in [(5.0, 0, true), (-5.0, 0, false)] {
+        x[1] = omega;
+        me.derivatives_at(0.5, &x);
+        let mut info = empty_event_info();
+        // SAFETY: live instance, valid out pointer.
+        unsafe {
+            assert_eq!(me.slave.lib.fmi2EnterEventMode(me.slave.c), OK);
+            assert_eq!(me.slave.lib.fmi2NewDiscreteStates(me.slave.c, &mut info), OK);
+            assert_eq!(me.slave.lib.fmi2EnterContinuousTimeMode(me.slave.c), OK);
+        }
+        let mut flag = -1;
+        // SAFETY: one-element arrays.
+        unsafe { me.slave.lib.fmi2GetBoolean(me.slave.c, &vr("engaged"), 1, &mut flag) };
+        assert_eq!((me.slave.integer("passes"), flag != 0), (passes, engaged), "omega1 = {omega} at phi1 = 0");
+        assert!(me.indicators().iter().all(|&z| z >= 0.0));
     }
 }
 

@@ -114,3 +114,32 @@ def test_fixed_step_euler_gets_every_zone_edge(conveyor, paper_runs):
     assert me["x_conv"][-1] == pytest.approx(cc.x_step(params), abs=1e-12)
     # Euler's error is first order: the pass ends within a few dozen steps of the located edge.
     assert abs(cc.pass_end_time(me, params) - cc.pass_end_time(cs, params)) < 100 * h
+
+
+def test_reversal_and_centre_crossing_agree_with_co_simulation(conveyor):
+    """MODEL.md §7.1's reference: forward 5 s, backward 6 s, centre: the spool
+    crosses the centre as a time event in Model Exchange too."""
+    case, dof, stop = "empty_clean", 1, 12.0
+    dtype = [("time", float), ("valve_command", float)]
+    table = np.array([(0.0, 1.0), (5.0, 1.0), (5.0, -1.0), (11.0, -1.0), (11.0, 0.0), (stop, 0.0)], dtype=dtype)
+    cs = output_points(conveyor.simulate(case, dof, stop_time=stop, input=table, tolerance=1e-8))
+    me = conveyor.simulate(case, dof, stop_time=stop, input=table, fmi_type="ModelExchange",
+                           tolerance=CVODE_TOLERANCE)
+    differences = largest_differences(cs, me)
+    print(f"reversal: largest |ME - CS| / range {differences}")
+    assert max(differences.values()) <= REL_TOL, differences
+    assert me["passes"][-1] == 0 and abs(me["x_conv"][-1]) < 1e-9
+
+
+def test_hand_crank_with_the_valve_centred_agrees_with_co_simulation(conveyor):
+    """MODEL.md §7.3: the crew cranks with the hydraulics off; the continuous
+    input M_hand drives the model in Continuous-Time Mode."""
+    case, dof, stop = "full_dirty", 1, 12.0
+    values = {"valve_command": 0.0, "M_hand": 40.0}
+    cs = output_points(conveyor.simulate(case, dof, stop_time=stop, start_values=values, tolerance=1e-8))
+    me = conveyor.simulate(case, dof, stop_time=stop, start_values=values, fmi_type="ModelExchange",
+                           tolerance=CVODE_TOLERANCE)
+    differences = largest_differences(cs, me)
+    print(f"hand crank: largest |ME - CS| / range {differences}")
+    assert max(differences.values()) <= REL_TOL, differences
+    assert me["passes"][-1] == cs["passes"][-1] == 1
