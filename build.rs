@@ -1,7 +1,9 @@
 //! Reads `modelDescription/modelDescription.xml`, the one place the FMU's
 //! variables are declared, checks it for the inconsistencies an importer would
 //! trip over, and generates the variable table that the crate matches on
-//! (`$OUT_DIR/variables.rs`). Any inconsistency fails the build.
+//! (`$OUT_DIR/variables.rs`) and the FMI 3.0 model description
+//! (`$OUT_DIR/fmi3/modelDescription.xml`, same variables with FMI 3.0 types).
+//! Any inconsistency fails the build.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
@@ -42,6 +44,15 @@ struct Description {
     /// ModelStructure/Derivatives: index and dependencies (None: on everything).
     derivatives: Vec<(usize, Option<Vec<usize>>)>,
     default_tolerance: Option<f64>,
+    /// VendorAnnotations: value references of the event indicator variables.
+    event_indicators: Vec<u32>,
+    /// Source text of the sections FMI 3.0 spells the same.
+    unit_definitions: String,
+    log_categories_text: String,
+    default_experiment_text: String,
+    model_name: String,
+    model_description: String,
+    version: String,
 }
 
 fn attributes(element: &BytesStart) -> BTreeMap<String, String> {
@@ -88,6 +99,9 @@ fn parse(text: &str) -> Description {
             "fmiModelDescription" => {
                 assert_eq!(attr("fmiVersion").as_deref(), Some("2.0"), "fmiVersion must be 2.0");
                 description.guid = attr("guid").expect("guid missing");
+                description.model_name = attr("modelName").expect("modelName missing");
+                description.model_description = attr("description").unwrap_or_default();
+                description.version = attr("version").unwrap_or_default();
                 description.number_of_event_indicators = attr("numberOfEventIndicators")
                     .map_or(0, |n| n.parse().expect("numberOfEventIndicators must be an unsigned integer"));
             }
@@ -113,6 +127,9 @@ fn parse(text: &str) -> Description {
                 let name = attr("name").expect("DisplayUnit without name");
                 description.units.get_mut(unit).unwrap().insert(name);
             }
+            "EventIndicator" => description.event_indicators.push(
+                attr("valueReference").expect("EventIndicator without valueReference").parse().expect("valueReference"),
+            ),
             "Category" => description.log_categories.push(attr("name").expect("Category without name")),
             "DefaultExperiment" => {
                 description.default_tolerance = attr("tolerance").map(|t| t.parse().expect("tolerance"));
@@ -156,6 +173,18 @@ fn parse(text: &str) -> Description {
             _ => {}
         }
     }
+    let section = |tag: &str| -> String {
+        let start = text.find(&format!("<{tag}")).unwrap_or_else(|| panic!("no {tag}"));
+        let closing = format!("</{tag}>");
+        let end = match text[start..].find(&closing) {
+            Some(i) => start + i + closing.len(),
+            None => start + text[start..].find("/>").expect("unterminated element") + 2,
+        };
+        text[start..end].to_string()
+    };
+    description.unit_definitions = section("UnitDefinitions");
+    description.log_categories_text = section("LogCategories");
+    description.default_experiment_text = section("DefaultExperiment");
     description
 }
 
@@ -208,7 +237,15 @@ fn check(description: &Description) -> Vec<String> {
             "local" if has_start || variable.initial.as_deref() != Some("calculated") => {
                 problems.push(format!("{name}: a local variable here is calculated: initial=\"calculated\", no start"))
             }
-            "parameter" | "input" | "calculatedParameter" | "output" | "local" => {}
+            "independent"
+                if has_start
+                    || variable.initial.is_some()
+                    || variable.kind != "Real"
+                    || variable.variability != "continuous" =>
+            {
+                problems.push(format!("{name}: the independent variable is a continuous Real without start or initial"))
+            }
+            "parameter" | "input" | "calculatedParameter" | "output" | "local" | "independent" => {}
             other => problems.push(format!("{name}: causality {other} is not used by this FMU")),
         }
         if let Some(start) = &variable.start {
@@ -245,6 +282,23 @@ fn check(description: &Description) -> Vec<String> {
             "ModelStructure/InitialUnknowns lists {:?}, expected {initial_unknowns:?}",
             description.initial_unknowns
         ));
+    }
+    let independent = indices_where(&|v| v.causality == "independent");
+    if independent.len() != 1 {
+        problems.push(format!("FMI 3.0 needs exactly one independent variable (time), found {}", independent.len()));
+    }
+    if description.event_indicators.len() != description.number_of_event_indicators {
+        problems.push(format!(
+            "VendorAnnotations lists {} event indicators, numberOfEventIndicators is {}",
+            description.event_indicators.len(),
+            description.number_of_event_indicators
+        ));
+    }
+    for vr in &description.event_indicators {
+        match description.variables.iter().find(|v| v.vr == *vr) {
+            Some(v) if v.kind == "Real" && v.causality == "local" && v.variability == "continuous" => {}
+            _ => problems.push(format!("event indicator {vr}: not a continuous local Real")),
+        }
     }
     if description.log_categories.is_empty() {
         problems.push("no LogCategories declared".into());
@@ -403,6 +457,102 @@ fn generate(description: &Description) -> String {
     writeln!(w, "/// Their derivatives, in the same order.").unwrap();
     writeln!(w, "pub const STATE_DERIVATIVES: [Var; {}] = [{}];", derivatives.len(), derivatives.join(", ")).unwrap();
     writeln!(w, "pub const NUMBER_OF_EVENT_INDICATORS: usize = {};", description.number_of_event_indicators).unwrap();
+    let indicators: Vec<String> = description
+        .event_indicators
+        .iter()
+        .map(|vr| {
+            let v = description.variables.iter().find(|v| v.vr == *vr).unwrap();
+            format!("Var::{}", rust_name(&v.name))
+        })
+        .collect();
+    writeln!(w, "/// The event indicator variables, in their order.").unwrap();
+    writeln!(w, "pub const EVENT_INDICATORS: [Var; {}] = [{}];", indicators.len(), indicators.join(", ")).unwrap();
+    out
+}
+
+fn xml_escape(text: &str) -> String {
+    text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+/// The same model in FMI 3.0 terms: types Float64/Int32/Boolean, the
+/// derivative and ModelStructure by value reference, the event indicators as
+/// variables, both interfaces with the capabilities of the FMI 3.0 shell.
+fn generate_fmi3(description: &Description) -> String {
+    let variables = &description.variables;
+    let vr_of = |index: usize| variables[index - 1].vr;
+    let mut out = String::new();
+    let w = &mut out;
+    writeln!(w, r#"<?xml version="1.0" encoding="UTF-8"?>"#).unwrap();
+    writeln!(w, "<!-- Generated by build.rs from {SOURCE}. Do not edit. -->").unwrap();
+    writeln!(
+        w,
+        r#"<fmiModelDescription fmiVersion="3.0" modelName="{}" instantiationToken="{}" description="{}" version="{}" generationTool="shell_conveyor" variableNamingConvention="flat">"#,
+        xml_escape(&description.model_name),
+        xml_escape(&description.guid),
+        xml_escape(&description.model_description),
+        xml_escape(&description.version),
+    )
+    .unwrap();
+    let id = &description.model_identifier;
+    writeln!(
+        w,
+        r#"  <ModelExchange modelIdentifier="{id}" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivative="true" needsCompletedIntegratorStep="false"/>"#
+    )
+    .unwrap();
+    writeln!(
+        w,
+        r#"  <CoSimulation modelIdentifier="{id}" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivative="false" canHandleVariableCommunicationStepSize="true" maxOutputDerivativeOrder="1" hasEventMode="true" mightReturnEarlyFromDoStep="true" canReturnEarlyAfterIntermediateUpdate="false" providesIntermediateUpdate="false"/>"#
+    )
+    .unwrap();
+    for section in
+        [&description.unit_definitions, &description.log_categories_text, &description.default_experiment_text]
+    {
+        writeln!(w, "  {section}").unwrap();
+    }
+    writeln!(w, "  <ModelVariables>").unwrap();
+    for v in variables {
+        let element = match v.kind.as_str() {
+            "Real" => "Float64",
+            "Integer" => "Int32",
+            _ => "Boolean",
+        };
+        write!(w, r#"    <{element} name="{}" valueReference="{}""#, xml_escape(&v.name), v.vr).unwrap();
+        write!(w, r#" description="{}" causality="{}""#, xml_escape(&v.description), v.causality).unwrap();
+        write!(w, r#" variability="{}""#, v.variability).unwrap();
+        for (key, value) in [("initial", &v.initial), ("unit", &v.unit), ("displayUnit", &v.display_unit)] {
+            if let Some(value) = value {
+                write!(w, r#" {key}="{}""#, xml_escape(value)).unwrap();
+            }
+        }
+        if let Some(start) = &v.start {
+            write!(w, r#" start="{}""#, xml_escape(start)).unwrap();
+        }
+        if let Some(state) = v.derivative {
+            write!(w, r#" derivative="{}""#, vr_of(state)).unwrap();
+        }
+        writeln!(w, "/>").unwrap();
+    }
+    writeln!(w, "  </ModelVariables>").unwrap();
+    writeln!(w, "  <ModelStructure>").unwrap();
+    for &i in &description.outputs {
+        writeln!(w, r#"    <Output valueReference="{}"/>"#, vr_of(i)).unwrap();
+    }
+    for (i, dependencies) in &description.derivatives {
+        write!(w, r#"    <ContinuousStateDerivative valueReference="{}""#, vr_of(*i)).unwrap();
+        if let Some(dependencies) = dependencies {
+            let vrs: Vec<String> = dependencies.iter().map(|&d| vr_of(d).to_string()).collect();
+            write!(w, r#" dependencies="{}""#, vrs.join(" ")).unwrap();
+        }
+        writeln!(w, "/>").unwrap();
+    }
+    for &i in &description.initial_unknowns {
+        writeln!(w, r#"    <InitialUnknown valueReference="{}"/>"#, vr_of(i)).unwrap();
+    }
+    for vr in &description.event_indicators {
+        writeln!(w, r#"    <EventIndicator valueReference="{vr}"/>"#).unwrap();
+    }
+    writeln!(w, "  </ModelStructure>").unwrap();
+    writeln!(w, "</fmiModelDescription>").unwrap();
     out
 }
 
@@ -417,4 +567,8 @@ fn main() {
     }
     let out_dir = PathBuf::from(env::var("OUT_DIR").unwrap());
     fs::write(out_dir.join("variables.rs"), generate(&description)).expect("cannot write the variable table");
+    let fmi3_dir = out_dir.join("fmi3");
+    fs::create_dir_all(&fmi3_dir).expect("cannot create the FMI 3.0 folder");
+    fs::write(fmi3_dir.join("modelDescription.xml"), generate_fmi3(&description))
+        .expect("cannot write the FMI 3.0 model description");
 }

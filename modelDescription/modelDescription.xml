@@ -1,7 +1,7 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!-- The one place the variables of the FMU are declared. build.rs reads this file,
-     generates the variable table the code matches on and fails the build on any
-     inconsistency; the packager copies it into the FMU unchanged. -->
+     generates the variable table the code matches on and the FMI 3.0 model description,
+     and fails the build on any inconsistency; the packager copies it into the FMU unchanged. -->
 <fmiModelDescription fmiVersion="2.0" modelName="ShellConveyor"
   guid="{5c1e0a2b-8f3d-4c6e-9a71-2b4d6e8f0a13}"
   description="Hydraulic drive of a shell conveyor with a Maltese cross (Geneva drive), 1-DOF and 2-DOF models"
@@ -11,7 +11,7 @@
     canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true"
     providesDirectionalDerivative="true"/>
   <CoSimulation modelIdentifier="ShellConveyor" needsExecutionTool="false"
-    canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0"
+    canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="1"
     canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false"
     canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true"
     providesDirectionalDerivative="false"/>
@@ -78,6 +78,14 @@
     <Category name="logSolverStatistics" description="Debug: integrator statistics after each communication step"/>
   </LogCategories>
   <DefaultExperiment startTime="0" stopTime="4" stepSize="1e-3" tolerance="1e-6"/>
+  <VendorAnnotations>
+    <!-- The variables that are the event indicators, in their order (FMI 3.0
+         ModelStructure/EventIndicator of the generated FMI 3.0 description). -->
+    <Tool name="shell_conveyor">
+      <EventIndicator valueReference="421"/>
+      <EventIndicator valueReference="422"/>
+    </Tool>
+  </VendorAnnotations>
   <ModelVariables>
     <!-- 1 -->
     <ScalarVariable name="dof" valueReference="1" causality="parameter" variability="fixed" initial="exact"
@@ -453,6 +461,21 @@
     <ScalarVariable name="der(valve_opening)" valueReference="416" causality="local" variability="continuous" initial="calculated"
       description="Rate of the spool opening: +-1/t_open while the spool moves, 0 at rest">
       <Real unit="1/s" derivative="63"/>
+    </ScalarVariable>
+    <!-- 76 -->
+    <ScalarVariable name="zone_edge_lower" valueReference="421" causality="local" variability="continuous" initial="calculated"
+      description="Event indicator: motor angle above the lower edge of the current zone of the cross, phi1 - edge (crosses 0 where a roller enters or leaves a slot)">
+      <Real unit="rad"/>
+    </ScalarVariable>
+    <!-- 77 -->
+    <ScalarVariable name="zone_edge_upper" valueReference="422" causality="local" variability="continuous" initial="calculated"
+      description="Event indicator: motor angle below the upper edge of the current zone of the cross, edge - phi1 (crosses 0 where a roller enters or leaves a slot)">
+      <Real unit="rad"/>
+    </ScalarVariable>
+    <!-- 78 -->
+    <ScalarVariable name="time" valueReference="0" causality="independent" variability="continuous"
+      description="Simulation time">
+      <Real unit="s"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>

@@ -1,5 +1,6 @@
 //! The C border: every `fmi2*` function of the FMI 2.0 common,
-//! co-simulation and (in [`model_exchange`]) model-exchange API. Each export checks its pointers and lengths before it
+//! co-simulation and (in [`model_exchange`]) model-exchange API, and (in
+//! [`fmi3`]) every `fmi3*` function of FMI 3.0. Each export checks its pointers and lengths before it
 //! touches them, runs its body under `catch_unwind` (a panic answers
 //! `fmi2Fatal`, it never unwinds into the importer) and hands over to the
 //! safe [`Instance`].
@@ -21,6 +22,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use fmi_sys::fmi2::*;
 
+mod fmi3;
 mod model_exchange;
 
 use crate::instance::{Call, CallResult, Instance, Interface, Log, Snapshot, Status};
@@ -683,14 +685,21 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     c: fmi2Component,
-    _vr: *const fmi2ValueReference,
-    _nvr: usize,
-    _order: *const fmi2Integer,
-    _value: *mut fmi2Real,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    order: *const fmi2Integer,
+    value: *mut fmi2Real,
 ) -> fmi2Status {
-    // SAFETY: see the module's safety contract; no array is touched.
+    // SAFETY: see the module's safety contract; every array is checked by
+    // `slice` or `slice_mut` before use.
     unsafe {
-        with_instance(c, "fmi2GetRealOutputDerivatives", |i| to_fmi(i.unsupported(Call::GetRealOutputDerivatives)))
+        with_instance(c, "fmi2GetRealOutputDerivatives", |instance| {
+            let call = Call::GetRealOutputDerivatives;
+            let Some(vrs) = slice(vr, nvr) else { return null_argument(instance, call, "vr", nvr) };
+            let Some(orders) = slice(order, nvr) else { return null_argument(instance, call, "order", nvr) };
+            let Some(values) = slice_mut(value, nvr) else { return null_argument(instance, call, "value", nvr) };
+            status_of(instance.output_derivatives(vrs, orders, values))
+        })
     }
 }
 
@@ -713,7 +722,7 @@ pub unsafe extern "C" fn fmi2DoStep(
     // SAFETY: see the module's safety contract.
     unsafe {
         with_instance(c, "fmi2DoStep", |instance| {
-            status_of(instance.do_step(current_communication_point, communication_step_size))
+            status_of(instance.do_step(current_communication_point, communication_step_size, false))
         })
     }
 }

@@ -199,6 +199,19 @@ impl Hybrid {
         }
     }
 
+    /// The outputs a small time h before and after t along the trajectory
+    /// through x (the state moved by h times its derivative), and h: their
+    /// central difference is each output's time derivative. h moves no state
+    /// by more than 1e-7 of its nominal, and is at most 1e-7 s.
+    pub fn outputs_around(&self, t: f64, x: &States) -> (Outputs, Outputs, f64) {
+        let dx = self.derivatives(t, x);
+        let nominals = self.nominals();
+        let speed = (0..NX).map(|i| (dx[i] / nominals[i]).abs()).fold(1.0, f64::max);
+        let h = 1e-7 / speed;
+        let along = |sign: f64| -> States { std::array::from_fn(|i| x[i] + sign * h * dx[i]) };
+        (self.outputs(t - h, &along(-1.0)), self.outputs(t + h, &along(1.0)), h)
+    }
+
     /// The spool's next kink (reaching its command), if it moves.
     pub fn next_time_event(&self) -> Option<f64> {
         let valve = &self.mode.valve;

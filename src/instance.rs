@@ -3,10 +3,15 @@
 //! getters and setters by value reference, the co-simulation step, saved
 //! states, and logging. The Model Exchange calls are in [`model_exchange`].
 //! The `extern "C"` layer in `ffi` only converts pointers and calls in here.
+//!
+//! The FMI 3.0 shell ([`crate::fmi3`]) drives the same instance for
+//! everything both standards share (variables, settable rules, the step,
+//! saved states, logging); it checks its own state machine table first, so
+//! an FMI 3.0 instance skips the FMI 2.0 table here.
 
 pub mod model_exchange;
 
-use crate::hybrid::{Hybrid, States, NX};
+use crate::hybrid::{Hybrid, States, NX, NZ};
 use crate::model::{Dof, Outputs, Params, Plant};
 use crate::simulation::{Event, Simulation};
 use crate::state::{self, SavedState};
@@ -40,6 +45,22 @@ impl Interface {
     }
 }
 
+/// The standard an instance was created through.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Standard {
+    Fmi2,
+    Fmi3,
+}
+
+impl Standard {
+    pub fn name(self) -> &'static str {
+        match self {
+            Standard::Fmi2 => "FMI 2.0",
+            Standard::Fmi3 => "FMI 3.0",
+        }
+    }
+}
+
 /// The phases of the FMI 2.0 state machines: Co-Simulation steps between
 /// StepComplete and StepFailed, Model Exchange between EventMode and
 /// ContinuousTimeMode.
@@ -57,10 +78,10 @@ pub enum Phase {
 }
 
 /// A set of phases, one bit each.
-type Phases = u16;
+pub(crate) type Phases = u16;
 
 impl Phase {
-    const fn bit(self) -> Phases {
+    pub(crate) const fn bit(self) -> Phases {
         1 << self as Phases
     }
 }
@@ -285,6 +306,7 @@ pub struct Exchange {
 /// callbacks and logging switches.
 #[derive(Clone, Copy, Debug)]
 pub struct Snapshot {
+    pub standard: Standard,
     pub interface: Interface,
     pub phase: Phase,
     pub params: Params,
@@ -317,8 +339,10 @@ pub struct Instance {
 /// variables that are no outputs.
 #[derive(Clone, Copy, Debug)]
 struct StateValues {
+    t: f64,
     x: States,
     dx: States,
+    z: [f64; NZ],
 }
 
 impl std::fmt::Debug for Instance {
@@ -327,9 +351,10 @@ impl std::fmt::Debug for Instance {
     }
 }
 
-fn fresh_state(interface: Interface) -> Snapshot {
+fn fresh_state(standard: Standard, interface: Interface) -> Snapshot {
     let (params, dof) = start_params();
     Snapshot {
+        standard,
         interface,
         phase: Phase::Instantiated,
         params,
@@ -347,12 +372,22 @@ fn fresh_state(interface: Interface) -> Snapshot {
 
 impl Instance {
     pub fn new(name: &str, interface: Interface, log: Box<dyn Log>, logging_on: bool) -> Instance {
+        Self::of_standard(Standard::Fmi2, name, interface, log, logging_on)
+    }
+
+    pub fn of_standard(
+        standard: Standard,
+        name: &str,
+        interface: Interface,
+        log: Box<dyn Log>,
+        logging_on: bool,
+    ) -> Instance {
         Instance {
             name: name.to_owned(),
             log,
             logging_on,
             categories: [true; LOG_CATEGORIES.len()],
-            state: fresh_state(interface),
+            state: fresh_state(standard, interface),
             cached_outputs: None,
             discrete_input_warned: false,
         }
@@ -368,13 +403,26 @@ impl Instance {
         }
     }
 
-    fn category_on(&self, category: Category) -> bool {
+    pub(crate) fn category_on(&self, category: Category) -> bool {
         self.logging_on && self.categories[category as usize]
+    }
+
+    /// The name of the function the importer called, in its standard.
+    pub fn call_name(&self, call: Call) -> &'static str {
+        match self.state.standard {
+            Standard::Fmi2 => call.name(),
+            Standard::Fmi3 => crate::fmi3::name_of(call),
+        }
     }
 
     /// Logs an error, enters the Error phase and returns the status to answer.
     pub fn fail(&mut self, call: Call, message: &str) -> Status {
-        self.log(Status::Error, Category::Error, &format!("{}: {message}", call.name()));
+        self.fail_named(self.call_name(call), message)
+    }
+
+    /// As [`Instance::fail`], for a function known by its name.
+    pub fn fail_named(&mut self, function: &str, message: &str) -> Status {
+        self.log(Status::Error, Category::Error, &format!("{function}: {message}"));
         if self.state.phase != Phase::Fatal {
             self.state.phase = Phase::Error;
         }
@@ -391,6 +439,19 @@ impl Instance {
         self.state.interface
     }
 
+    pub fn standard(&self) -> Standard {
+        self.state.standard
+    }
+
+    pub fn phase(&self) -> Phase {
+        self.state.phase
+    }
+
+    /// For the FMI 3.0 shell, whose transitions differ from FMI 2.0's.
+    pub(crate) fn set_phase(&mut self, phase: Phase) {
+        self.state.phase = phase;
+    }
+
     /// After initialization: parameters are fixed.
     fn initialized(&self) -> bool {
         self.state.simulation.is_some() || self.state.exchange.is_some()
@@ -398,6 +459,10 @@ impl Instance {
 
     /// Checks the call against the phase table of the instance's interface.
     pub fn check(&mut self, call: Call) -> CallResult<()> {
+        if self.state.standard == Standard::Fmi3 {
+            // The FMI 3.0 shell checked its own table before it called in.
+            return Ok(());
+        }
         let interface = self.state.interface;
         if call.allowed_in(interface) & self.state.phase.bit() != 0 {
             return Ok(());
@@ -512,7 +577,7 @@ impl Instance {
 
     pub fn reset(&mut self) -> CallResult<()> {
         self.check(Call::Reset)?;
-        self.state = fresh_state(self.state.interface);
+        self.state = fresh_state(self.state.standard, self.state.interface);
         self.cached_outputs = None;
         Ok(())
     }
@@ -570,7 +635,7 @@ impl Instance {
                 (hybrid, self.state.start_time, x)
             }
         };
-        Ok(StateValues { x, dx: hybrid.derivatives(t, &x) })
+        Ok(StateValues { t, x, dx: hybrid.derivatives(t, &x), z: hybrid.event_indicators(&x) })
     }
 
     /// Reads variables of one kind into `values` via `read`.
@@ -588,7 +653,9 @@ impl Instance {
         for (vr, value) in vrs.iter().zip(values.iter_mut()) {
             let var = self.lookup(call, *vr, kind)?;
             let slot = slot(var);
-            if matches!(slot, Slot::State(_) | Slot::Derivative(_)) && states.is_none() {
+            if matches!(slot, Slot::State(_) | Slot::Derivative(_) | Slot::EventIndicator(_) | Slot::Time)
+                && states.is_none()
+            {
                 match self.state_values() {
                     Ok(values) => states = Some(values),
                     Err(reason) => {
@@ -607,7 +674,7 @@ impl Instance {
                     }
                 }
             }
-            let no_states = StateValues { x: [0.0; NX], dx: [0.0; NX] };
+            let no_states = StateValues { t: 0.0, x: [0.0; NX], dx: [0.0; NX], z: [0.0; NZ] };
             *value = read(
                 slot,
                 &self.state,
@@ -626,6 +693,8 @@ impl Instance {
             Slot::RealOutput(read) => read(outputs),
             Slot::State(i) => states.x[i],
             Slot::Derivative(i) => states.dx[i],
+            Slot::EventIndicator(i) => states.z[i],
+            Slot::Time => states.t,
             _ => unreachable!("kinds are checked by lookup"),
         })
     }
@@ -655,7 +724,7 @@ impl Instance {
                 &format!("{} is a fixed parameter and cannot be set after initialization", Self::describe(var)),
             )),
             Causality::Parameter | Causality::Input => Ok(()),
-            Causality::CalculatedParameter | Causality::Output | Causality::Local => {
+            Causality::CalculatedParameter | Causality::Output | Causality::Local | Causality::Independent => {
                 Err(self.fail(call, &format!("{} is {:?} and cannot be set", Self::describe(var), info.causality)))
             }
         }
@@ -682,7 +751,8 @@ impl Instance {
                     if !self.discrete_input_warned {
                         self.discrete_input_warned = true;
                         let message = format!(
-                            "fmi2SetReal: {} = {value} in Continuous-Time Mode is ignored: a discrete input takes effect when set in Event Mode (said once per instance)",
+                            "{}: {} = {value} in Continuous-Time Mode is ignored: a discrete input takes effect when set in Event Mode (said once per instance)",
+                            self.call_name(call),
                             Self::describe(var)
                         );
                         self.log(Status::Warning, Category::Warning, &message);
@@ -762,7 +832,10 @@ impl Instance {
         }
     }
 
-    pub fn do_step(&mut self, current: f64, step: f64) -> CallResult<()> {
+    /// The co-simulation step from `current` to `current + step`; with
+    /// `stop_at_event` it ends early at the first event on the way. Returns
+    /// the time reached.
+    pub fn do_step(&mut self, current: f64, step: f64, stop_at_event: bool) -> CallResult<f64> {
         let call = Call::DoStep;
         self.check(call)?;
         self.cached_outputs = None;
@@ -783,11 +856,16 @@ impl Instance {
         let log_events = self.category_on(Category::Events);
         let mut events: Vec<Event> = Vec::new();
         let simulation = self.state.simulation.as_mut().expect("checked above");
-        let result = simulation.advance_to(target, &mut |event| {
+        let mut on_event = |event| {
             if log_events {
                 events.push(event);
             }
-        });
+        };
+        let result = if stop_at_event {
+            simulation.advance_to_event(target, &mut on_event)
+        } else {
+            simulation.advance_to(target, &mut on_event).map(|()| target)
+        };
         for event in events {
             self.log(Status::Ok, Category::Events, &describe_event(event));
         }
@@ -810,9 +888,9 @@ impl Instance {
             );
         }
         match result {
-            Ok(()) => {
-                self.state.last_successful_time = target;
-                Ok(())
+            Ok(reached) => {
+                self.state.last_successful_time = reached;
+                Ok(reached)
             }
             Err(error) => {
                 self.state.last_successful_time = simulation.time();
@@ -820,7 +898,8 @@ impl Instance {
                     Status::Discard,
                     Category::Error,
                     &format!(
-                        "fmi2DoStep: the step from {current} to {target} failed: {error}; the last successful time is {}. Restore a saved state to go on.",
+                        "{}: the step from {current} to {target} failed: {error}; the last successful time is {}. Restore a saved state to go on.",
+                        self.call_name(call),
                         self.state.last_successful_time
                     ),
                 );
@@ -828,6 +907,44 @@ impl Instance {
                 Err(Status::Discard)
             }
         }
+    }
+
+    /// d/dt of continuous outputs at the communication time (order 1 only),
+    /// along the trajectory of the integrator's dense output.
+    pub fn output_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &mut [f64]) -> CallResult<()> {
+        let call = Call::GetRealOutputDerivatives;
+        self.check(call)?;
+        let Some(simulation) = self.state.simulation.as_ref() else {
+            return Err(self.fail(call, "no simulation (internal state error)"));
+        };
+        let t = simulation.time();
+        let (hybrid, x) = simulation.hybrid_view();
+        let (before, after, h) = hybrid.outputs_around(t, &x);
+        for ((&vr, &order), value) in vrs.iter().zip(orders).zip(values.iter_mut()) {
+            let var = self.lookup(call, vr, Kind::Real)?;
+            let Slot::RealOutput(read) = slot(var) else {
+                return Err(self.fail(call, &format!("{} is no Real output", Self::describe(var))));
+            };
+            if var.info().variability != Variability::Continuous {
+                return Err(self.fail(call, &format!("{} is not continuous", Self::describe(var))));
+            }
+            if order != 1 {
+                let message = format!("order {order} for {}: this FMU provides order 1", Self::describe(var));
+                return Err(self.fail(call, &message));
+            }
+            *value = (read(&after) - read(&before)) / (2.0 * h);
+        }
+        Ok(())
+    }
+
+    /// A co-simulation whose last step ended on an event (the engine has
+    /// handled it; an importer may now react in Event Mode).
+    pub fn stopped_at_event(&self) -> bool {
+        self.state.simulation.as_ref().is_some_and(|s| s.last_event_time() == Some(s.time()))
+    }
+
+    pub(crate) fn last_successful_time_unchecked(&self) -> f64 {
+        self.state.last_successful_time
     }
 
     /// fmi2LastSuccessfulTime.
@@ -857,11 +974,18 @@ impl Instance {
 
     /// Refuses a state of the other interface.
     fn check_interface(&mut self, call: Call, snapshot: &Snapshot) -> CallResult<()> {
-        let (ours, theirs) = (self.state.interface, snapshot.interface);
+        let ours = (self.state.standard, self.state.interface);
+        let theirs = (snapshot.standard, snapshot.interface);
         if ours == theirs {
             return Ok(());
         }
-        let message = format!("the state is of a {} instance; this instance is {}", theirs.name(), ours.name());
+        let message = format!(
+            "the state is of an {} {} instance; this instance is {} {}",
+            theirs.0.name(),
+            theirs.1.name(),
+            ours.0.name(),
+            ours.1.name()
+        );
         Err(self.fail(call, &message))
     }
 

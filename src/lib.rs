@@ -1,9 +1,11 @@
-//! FMI 2.0 co-simulation FMU of the hydraulic drive of a shell conveyor with
-//! a Maltese cross (Geneva drive).
+//! FMI 2.0 and FMI 3.0 FMU (co-simulation and model exchange) of the
+//! hydraulic drive of a shell conveyor with a Maltese cross (Geneva drive).
 //!
 //! Layers, from the C border inwards: [`ffi`] (the only module with
-//! `unsafe`: every `fmi2*` export, pointer checks, panic boundary),
-//! [`instance`] (FMI state machine, getters and setters, doStep, logging),
+//! `unsafe`: every `fmi2*` and `fmi3*` export, pointer checks, panic
+//! boundary), [`fmi3`] (the FMI 3.0 state machine in front of the shared
+//! instance), [`instance`] (FMI state machine, getters and setters, doStep,
+//! logging),
 //! [`state`] (serialized states), [`simulation`] (runs the model with the
 //! integrator, events), [`solver`] (RODAS4) and [`model`] (the physics).
 //! The physics and the solver know nothing about FMI.
@@ -13,6 +15,7 @@
 pub mod codec;
 #[allow(unsafe_code)]
 pub mod ffi;
+pub mod fmi3;
 pub mod hybrid;
 pub mod instance;
 pub mod model;

@@ -24,6 +24,14 @@ pub enum Event {
     ValveAtRest { t: f64, opening: f64, centred: bool },
 }
 
+impl Event {
+    pub fn time(&self) -> f64 {
+        match *self {
+            Event::Zone { t, .. } | Event::ValveAtRest { t, .. } => t,
+        }
+    }
+}
+
 /// Why a simulation could not advance.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum SimulationError {
@@ -108,7 +116,14 @@ impl<M: Conveyor<N>, I: Integrator<N>, const N: usize> Run<M, I, N> {
         }
     }
 
-    fn advance_to(&mut self, t_end: f64, on_event: &mut dyn FnMut(Event)) -> Result<(), SimulationError> {
+    /// Steps until the integrator reaches t_end; with `stop_at_event`, stops
+    /// instead at the first event at or before t_end and returns its time.
+    fn advance_to(
+        &mut self,
+        t_end: f64,
+        stop_at_event: bool,
+        on_event: &mut dyn FnMut(Event),
+    ) -> Result<Option<f64>, SimulationError> {
         let t_open = self.model.plant().params.t_open;
         let mut steps = 0;
         while self.solver.t() < t_end {
@@ -141,17 +156,23 @@ impl<M: Conveyor<N>, I: Integrator<N>, const N: usize> Run<M, I, N> {
                 self.model.set_mode(Mode { valve, ..mode });
                 self.solver.jump(*self.solver.y());
                 on_event(Event::ValveAtRest { t, opening: valve.u0, centred: valve.is_centred() });
+            } else {
+                continue;
+            }
+            if stop_at_event && t <= t_end {
+                return Ok(Some(t));
             }
         }
-        Ok(())
+        Ok(None)
     }
 
     /// Changes the valve command at time t (inside the last step): the
     /// integrator goes back to t and continues from the interpolated state.
-    fn set_valve_command(&mut self, t: f64, command: f64) {
+    /// Returns whether it did (false: the command is the same).
+    fn set_valve_command(&mut self, t: f64, command: f64) -> bool {
         let (mode, y) = self.state_at(t);
         if mode.valve.command == command {
-            return;
+            return false;
         }
         let t_open = self.model.plant().params.t_open;
         let (u, _) = mode.valve.opening(t, t_open);
@@ -160,6 +181,7 @@ impl<M: Conveyor<N>, I: Integrator<N>, const N: usize> Run<M, I, N> {
         self.model.set_mode(mode);
         self.step_mode = mode;
         self.solver.restart(t, y);
+        true
     }
 
     fn outputs(&self, t: f64) -> Outputs {
@@ -185,6 +207,10 @@ pub struct Simulation {
     variant: Variant,
     /// Communication time: the outputs refer to it.
     t: f64,
+    /// Time of the last event the integrator handled (-inf: none yet). One
+    /// ahead of the communication time is still to be reported by
+    /// [`Simulation::advance_to_event`].
+    last_event: f64,
 }
 
 macro_rules! each_variant {
@@ -205,7 +231,7 @@ impl Simulation {
             Dof::One => Variant::One(Run::new(OneDof { plant, mode }, OneDof::initial_state(), t0, rtol)),
             Dof::Two => Variant::Two(Run::new(TwoDof { plant, mode }, TwoDof::initial_state(), t0, rtol)),
         };
-        Simulation { variant, t: t0 }
+        Simulation { variant, t: t0, last_event: f64::NEG_INFINITY }
     }
 
     pub fn time(&self) -> f64 {
@@ -215,14 +241,49 @@ impl Simulation {
     /// Applies a new valve command from the current time on.
     pub fn set_valve_command(&mut self, command: f64) {
         let t = self.t;
-        each_variant!(&mut self.variant, run => run.set_valve_command(t, command))
+        let restarted = each_variant!(&mut self.variant, run => run.set_valve_command(t, command));
+        if restarted && self.last_event > t {
+            // The lookahead that found it is discarded.
+            self.last_event = f64::NEG_INFINITY;
+        }
     }
 
     /// Advances the communication time to t_end.
     pub fn advance_to(&mut self, t_end: f64, on_event: &mut dyn FnMut(Event)) -> Result<(), SimulationError> {
-        each_variant!(&mut self.variant, run => run.advance_to(t_end, on_event))?;
-        self.t = t_end;
-        Ok(())
+        self.advance(t_end, false, on_event).map(|_| ())
+    }
+
+    /// Advances the communication time to t_end or to the first event on the
+    /// way (zone edge or spool at rest), whichever comes first; returns the
+    /// time reached. An event the integrator handled ahead of the
+    /// communication time, in an earlier call, counts as on the way.
+    pub fn advance_to_event(&mut self, t_end: f64, on_event: &mut dyn FnMut(Event)) -> Result<f64, SimulationError> {
+        self.advance(t_end, true, on_event)
+    }
+
+    fn advance(
+        &mut self,
+        t_end: f64,
+        stop_at_event: bool,
+        on_event: &mut dyn FnMut(Event),
+    ) -> Result<f64, SimulationError> {
+        if stop_at_event && self.t < self.last_event && self.last_event <= t_end {
+            self.t = self.last_event;
+            return Ok(self.t);
+        }
+        let mut last_event = self.last_event;
+        let result = each_variant!(&mut self.variant, run => run.advance_to(t_end, stop_at_event, &mut |event| {
+            last_event = event.time();
+            on_event(event);
+        }));
+        self.last_event = last_event;
+        self.t = result?.unwrap_or(t_end);
+        Ok(self.t)
+    }
+
+    /// Time of the last event the integrator handled, if any.
+    pub fn last_event_time(&self) -> Option<f64> {
+        self.last_event.is_finite().then_some(self.last_event)
     }
 
     pub fn outputs(&self) -> Outputs {
@@ -289,18 +350,23 @@ impl Simulation {
     /// Writes the simulation but its parameters (the caller writes those).
     pub fn encode(&self, w: &mut Writer) {
         w.f64(self.t);
+        w.f64(self.last_event);
         each_variant!(&self.variant, run => run.encode(w));
     }
 
     /// Reads a simulation of `plant` written by [`Simulation::encode`].
     pub fn decode(plant: Plant, r: &mut Reader) -> Result<Self, DecodeError> {
         let t = r.finite("communication time")?;
+        let last_event = r.f64()?;
+        if last_event.is_nan() || last_event == f64::INFINITY {
+            return Err("the last event time is not a time".into());
+        }
         let mode = plant.mode_at(0.0, Valve { t0: 0.0, u0: 0.0, command: 0.0 });
         let variant = match plant.dof {
             Dof::One => Variant::One(Run::decode(OneDof { plant, mode }, r)?),
             Dof::Two => Variant::Two(Run::decode(TwoDof { plant, mode }, r)?),
         };
-        let simulation = Simulation { variant, t };
+        let simulation = Simulation { variant, t, last_event };
         let t_solver = simulation.integrator_time();
         let t_previous = each_variant!(&simulation.variant, run => run.solver.t_previous());
         if !(t_previous <= t && t <= t_solver) {

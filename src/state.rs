@@ -5,15 +5,16 @@
 
 use crate::codec::{checksum, DecodeError, Reader, Writer};
 use crate::hybrid::{Hybrid, NX};
-use crate::instance::{Exchange, Interface, Phase, Snapshot};
+use crate::instance::{Exchange, Interface, Phase, Snapshot, Standard};
 use crate::model::{Dof, Params, Plant};
 use crate::simulation::{decode_mode, encode_mode, Simulation};
 use crate::variables::GUID;
 
 const MAGIC: &[u8; 8] = b"ShConvSt";
 /// Raise when the layout changes; older states are then refused by name.
-/// Version 2 added the interface and the Model Exchange state.
-pub const FORMAT_VERSION: u64 = 2;
+/// Version 2 added the interface and the Model Exchange state, version 3
+/// the standard (FMI 2.0 or 3.0) and the simulation's last event time.
+pub const FORMAT_VERSION: u64 = 3;
 
 /// A snapshot on its way to or from bytes.
 #[derive(Clone, Copy, Debug)]
@@ -134,6 +135,10 @@ pub fn encode(state: &SavedState) -> Vec<u8> {
     w.u64(FORMAT_VERSION);
     w.u64(GUID.len() as u64);
     w.raw(GUID.as_bytes());
+    w.i64(match s.standard {
+        Standard::Fmi2 => 2,
+        Standard::Fmi3 => 3,
+    });
     w.i64(match s.interface {
         Interface::CoSimulation => 0,
         Interface::ModelExchange => 1,
@@ -179,6 +184,11 @@ pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
     if checksum(body) != stored_sum {
         return Err("checksum mismatch: the bytes are truncated or corrupted".into());
     }
+    let standard = match r.i64()? {
+        2 => Standard::Fmi2,
+        3 => Standard::Fmi3,
+        code => return Err(format!("unknown standard {code}")),
+    };
     let interface = match r.i64()? {
         0 => Interface::CoSimulation,
         1 => Interface::ModelExchange,
@@ -225,6 +235,7 @@ pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
     let allowed = match interface {
         Interface::CoSimulation => {
             matches!(phase, Phase::Instantiated | Phase::InitializationMode | Phase::StepComplete | Phase::StepFailed)
+                || (standard == Standard::Fmi3 && phase == Phase::EventMode)
         }
         Interface::ModelExchange => matches!(
             phase,
@@ -238,7 +249,9 @@ pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
         return Err("the state mixes the two interfaces".into());
     }
     let initialized = match interface {
-        Interface::CoSimulation => matches!(phase, Phase::StepComplete | Phase::StepFailed | Phase::Terminated),
+        Interface::CoSimulation => {
+            matches!(phase, Phase::StepComplete | Phase::StepFailed | Phase::EventMode | Phase::Terminated)
+        }
         Interface::ModelExchange => matches!(phase, Phase::EventMode | Phase::ContinuousTimeMode | Phase::Terminated),
     };
     if initialized && simulation.is_none() && exchange.is_none() {
@@ -248,6 +261,7 @@ pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
         return Err("trailing bytes after the state".into());
     }
     Ok(SavedState(Snapshot {
+        standard,
         interface,
         phase,
         params,

@@ -21,6 +21,7 @@ pub enum Causality {
     Input,
     Output,
     Local,
+    Independent,
 }
 
 /// FMI variability, as far as this FMU uses it.
@@ -72,6 +73,10 @@ pub enum Slot {
     Derivative(usize),
     Engaged,
     Passes,
+    /// An event indicator, by its place in the indicator vector.
+    EventIndicator(usize),
+    /// The independent variable.
+    Time,
 }
 
 pub fn slot(var: Var) -> Slot {
@@ -152,6 +157,9 @@ pub fn slot(var: Var) -> Slot {
         Var::der_shaft_twist => Derivative(hybrid::TWIST),
         Var::der_shaft_twist_rate => Derivative(hybrid::TWIST_RATE),
         Var::der_valve_opening => Derivative(hybrid::SPOOL),
+        Var::zone_edge_lower => EventIndicator(0),
+        Var::zone_edge_upper => EventIndicator(1),
+        Var::time => Time,
     }
 }
 
@@ -160,6 +168,8 @@ pub fn slot(var: Var) -> Slot {
 const _: () = {
     assert!(CONTINUOUS_STATES.len() == hybrid::NX);
     assert!(NUMBER_OF_EVENT_INDICATORS == hybrid::NZ);
+    assert!(EVENT_INDICATORS[0] as usize == Var::zone_edge_lower as usize);
+    assert!(EVENT_INDICATORS[1] as usize == Var::zone_edge_upper as usize);
     let layout = [
         (Var::phi1, hybrid::PHI1),
         (Var::omega1, hybrid::OMEGA1),
@@ -255,7 +265,8 @@ mod tests {
                     | (Slot::RealOutput(_), Kind::Real, Causality::Output)
                     | (Slot::Engaged, Kind::Boolean, Causality::Output)
                     | (Slot::Passes, Kind::Integer, Causality::Output)
-                    | (Slot::State(_) | Slot::Derivative(_), Kind::Real, Causality::Local)
+                    | (Slot::State(_) | Slot::Derivative(_) | Slot::EventIndicator(_), Kind::Real, Causality::Local)
+                    | (Slot::Time, Kind::Real, Causality::Independent)
             );
             assert!(ok, "{} is wired to the wrong kind of slot", info.name);
         }

@@ -140,7 +140,7 @@ impl Instance {
         if let Some(i) = dx.iter().position(|v| !v.is_finite()) {
             let name = CONTINUOUS_STATES[i].info().name;
             let message = format!("der({name}) is not finite at t = {} with the states set: try a smaller step", e.t);
-            self.log(Status::Discard, Category::Error, &format!("{}: {message}", call.name()));
+            self.log(Status::Discard, Category::Error, &format!("{}: {message}", self.call_name(call)));
             return Err(Status::Discard);
         }
         out.copy_from_slice(&dx);

@@ -1,0 +1,357 @@
+//! The FMI 3.0 shell: its own state machine table for Co-Simulation (with
+//! Event Mode and early return) and Model Exchange, in front of the same
+//! [`Instance`] the FMI 2.0 exports use. Everything the two standards share
+//! (variables, settable rules, the step, saved states, logging, the Model
+//! Exchange calls) is the instance's; what is new in FMI 3.0 (Event Mode in
+//! co-simulation, early return at events, Step Mode) is here. The
+//! `extern "C"` layer is `ffi::fmi3`.
+
+use crate::hybrid::{NX, NZ};
+use crate::instance::model_exchange::EventInfo;
+use crate::instance::{Call, CallResult, Instance, Interface, Log, Phase, Phases, Snapshot, Standard, Status};
+
+const INSTANTIATED: Phases = Phase::Instantiated.bit();
+const INITIALIZATION: Phases = Phase::InitializationMode.bit();
+/// Step Mode; after a discarded step (STEP_FAILED) only reading, saved
+/// states and terminating are allowed.
+const STEP: Phases = Phase::StepComplete.bit();
+const STEP_FAILED: Phases = Phase::StepFailed.bit();
+const EVENT: Phases = Phase::EventMode.bit();
+const CONTINUOUS: Phases = Phase::ContinuousTimeMode.bit();
+const TERMINATED: Phases = Phase::Terminated.bit();
+const ERROR: Phases = Phase::Error.bit();
+const ALIVE: Phases = INSTANTIATED | INITIALIZATION | STEP | STEP_FAILED | EVENT | CONTINUOUS | TERMINATED | ERROR;
+
+/// An FMI 3.0 function: one the standards share (named by the instance's
+/// [`Call`]) or one only FMI 3.0 has.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Function {
+    Shared(Call),
+    EnterStepMode,
+    GetNumberOfContinuousStates,
+    GetNumberOfEventIndicators,
+}
+
+/// The FMI 3.0 name of a shared call, for the instance's log messages.
+pub fn name_of(call: Call) -> &'static str {
+    match call {
+        Call::SetDebugLogging => "fmi3SetDebugLogging",
+        Call::SetupExperiment | Call::EnterInitializationMode => "fmi3EnterInitializationMode",
+        Call::ExitInitializationMode => "fmi3ExitInitializationMode",
+        Call::Terminate => "fmi3Terminate",
+        Call::Reset => "fmi3Reset",
+        Call::GetReal => "fmi3GetFloat64",
+        Call::GetInteger => "fmi3GetInt32",
+        Call::GetBoolean => "fmi3GetBoolean",
+        Call::GetString => "fmi3GetString",
+        Call::SetReal => "fmi3SetFloat64",
+        Call::SetInteger => "fmi3SetInt32",
+        Call::SetBoolean => "fmi3SetBoolean",
+        Call::SetString => "fmi3SetString",
+        Call::GetFmuState => "fmi3GetFMUState",
+        Call::SetFmuState => "fmi3SetFMUState",
+        Call::FreeFmuState => "fmi3FreeFMUState",
+        Call::SerializedFmuStateSize => "fmi3SerializedFMUStateSize",
+        Call::SerializeFmuState => "fmi3SerializeFMUState",
+        Call::DeSerializeFmuState => "fmi3DeserializeFMUState",
+        Call::GetDirectionalDerivative => "fmi3GetDirectionalDerivative",
+        Call::SetRealInputDerivatives => "fmi3SetInputDerivatives",
+        Call::GetRealOutputDerivatives => "fmi3GetOutputDerivatives",
+        Call::DoStep => "fmi3DoStep",
+        Call::CancelStep => "fmi3CancelStep",
+        Call::GetStatus => "fmi3GetStatus",
+        Call::EnterEventMode => "fmi3EnterEventMode",
+        Call::NewDiscreteStates => "fmi3UpdateDiscreteStates",
+        Call::EnterContinuousTimeMode => "fmi3EnterContinuousTimeMode",
+        Call::CompletedIntegratorStep => "fmi3CompletedIntegratorStep",
+        Call::SetTime => "fmi3SetTime",
+        Call::SetContinuousStates => "fmi3SetContinuousStates",
+        Call::GetDerivatives => "fmi3GetContinuousStateDerivatives",
+        Call::GetEventIndicators => "fmi3GetEventIndicators",
+        Call::GetContinuousStates => "fmi3GetContinuousStates",
+        Call::GetNominalsOfContinuousStates => "fmi3GetNominalsOfContinuousStates",
+    }
+}
+
+impl Function {
+    pub fn name(self) -> &'static str {
+        match self {
+            Function::Shared(call) => name_of(call),
+            Function::EnterStepMode => "fmi3EnterStepMode",
+            Function::GetNumberOfContinuousStates => "fmi3GetNumberOfContinuousStates",
+            Function::GetNumberOfEventIndicators => "fmi3GetNumberOfEventIndicators",
+        }
+    }
+
+    /// The phases the function is allowed in (FMI 3.0 §4.2 and §3.2 state
+    /// machines); Event Mode of co-simulation exists only with eventModeUsed.
+    fn allowed(self, interface: Interface, event_mode_used: bool) -> Phases {
+        let event = if event_mode_used { EVENT } else { 0 };
+        match interface {
+            Interface::CoSimulation => match self {
+                Function::Shared(call) => match call {
+                    Call::SetDebugLogging | Call::Reset => ALIVE,
+                    Call::SetupExperiment | Call::EnterInitializationMode => INSTANTIATED,
+                    Call::ExitInitializationMode => INITIALIZATION,
+                    Call::Terminate => STEP | STEP_FAILED | event,
+                    Call::GetReal | Call::GetInteger | Call::GetBoolean | Call::GetString => {
+                        INITIALIZATION | STEP | STEP_FAILED | event | TERMINATED | ERROR
+                    }
+                    Call::SetReal | Call::SetInteger | Call::SetBoolean | Call::SetString => {
+                        INSTANTIATED | INITIALIZATION | STEP | event
+                    }
+                    Call::GetFmuState
+                    | Call::SetFmuState
+                    | Call::FreeFmuState
+                    | Call::SerializedFmuStateSize
+                    | Call::SerializeFmuState
+                    | Call::DeSerializeFmuState => ALIVE,
+                    Call::GetRealOutputDerivatives => STEP | STEP_FAILED | event | TERMINATED | ERROR,
+                    Call::DoStep => STEP,
+                    Call::EnterEventMode if event_mode_used => STEP,
+                    Call::NewDiscreteStates => event,
+                    _ => 0,
+                },
+                Function::EnterStepMode => event,
+                Function::GetNumberOfContinuousStates | Function::GetNumberOfEventIndicators => 0,
+            },
+            Interface::ModelExchange => match self {
+                Function::Shared(call) => match call {
+                    Call::SetDebugLogging | Call::Reset => ALIVE,
+                    Call::SetupExperiment | Call::EnterInitializationMode => INSTANTIATED,
+                    Call::ExitInitializationMode => INITIALIZATION,
+                    Call::Terminate => EVENT | CONTINUOUS,
+                    Call::GetReal | Call::GetInteger | Call::GetBoolean | Call::GetString => {
+                        INITIALIZATION | EVENT | CONTINUOUS | TERMINATED | ERROR
+                    }
+                    // Per variable: discrete inputs take effect in Event Mode only.
+                    Call::SetReal => INSTANTIATED | INITIALIZATION | EVENT | CONTINUOUS,
+                    Call::SetInteger | Call::SetBoolean | Call::SetString => INSTANTIATED | INITIALIZATION | EVENT,
+                    Call::GetFmuState
+                    | Call::SetFmuState
+                    | Call::FreeFmuState
+                    | Call::SerializedFmuStateSize
+                    | Call::SerializeFmuState
+                    | Call::DeSerializeFmuState => ALIVE,
+                    Call::GetDirectionalDerivative => INITIALIZATION | EVENT | CONTINUOUS | TERMINATED | ERROR,
+                    Call::EnterEventMode => CONTINUOUS,
+                    Call::NewDiscreteStates | Call::EnterContinuousTimeMode => EVENT,
+                    Call::CompletedIntegratorStep | Call::SetContinuousStates => CONTINUOUS,
+                    Call::SetTime => EVENT | CONTINUOUS,
+                    Call::GetDerivatives | Call::GetEventIndicators => {
+                        INITIALIZATION | EVENT | CONTINUOUS | TERMINATED | ERROR
+                    }
+                    Call::GetContinuousStates | Call::GetNominalsOfContinuousStates => {
+                        INSTANTIATED | INITIALIZATION | EVENT | CONTINUOUS | TERMINATED | ERROR
+                    }
+                    _ => 0,
+                },
+                Function::EnterStepMode => 0,
+                Function::GetNumberOfContinuousStates | Function::GetNumberOfEventIndicators => ALIVE,
+            },
+        }
+    }
+}
+
+/// What `fmi3DoStep` reports.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepResult {
+    pub event_handling_needed: bool,
+    pub terminate_simulation: bool,
+    pub early_return: bool,
+    pub last_successful_time: f64,
+}
+
+/// One FMI 3.0 instance: the shared instance and the instantiation flags.
+#[derive(Debug)]
+pub struct Fmi3Instance {
+    core: Instance,
+    /// Co-simulation: the importer handles events in Event Mode.
+    event_mode_used: bool,
+    /// Co-simulation: fmi3DoStep may end early at an event.
+    early_return_allowed: bool,
+}
+
+impl Fmi3Instance {
+    pub fn new(
+        name: &str,
+        interface: Interface,
+        event_mode_used: bool,
+        early_return_allowed: bool,
+        log: Box<dyn Log>,
+        logging_on: bool,
+    ) -> Self {
+        let core = Instance::of_standard(Standard::Fmi3, name, interface, log, logging_on);
+        let co_simulation = interface == Interface::CoSimulation;
+        Fmi3Instance {
+            core,
+            event_mode_used: co_simulation && event_mode_used,
+            early_return_allowed: co_simulation && early_return_allowed,
+        }
+    }
+
+    /// The shared instance, for the calls both standards have, once the
+    /// FMI 3.0 table allowed them.
+    pub fn core(&mut self, call: Call) -> CallResult<&mut Instance> {
+        self.check(Function::Shared(call))?;
+        Ok(&mut self.core)
+    }
+
+    /// The shared instance, for logging and failing without a check.
+    pub fn unchecked(&mut self) -> &mut Instance {
+        &mut self.core
+    }
+
+    /// Checks a call against the FMI 3.0 table of the instance's interface.
+    pub fn check(&mut self, function: Function) -> CallResult<()> {
+        let interface = self.core.interface();
+        let phase = self.core.phase();
+        if function.allowed(interface, self.event_mode_used) & phase.bit() != 0 {
+            return Ok(());
+        }
+        let name = function.name();
+        if phase == Phase::Fatal {
+            self.core.log(
+                Status::Error,
+                crate::instance::Category::Error,
+                &format!("{name}: the instance is in the Fatal state"),
+            );
+            return Err(Status::Error);
+        }
+        let reason = if function.allowed(interface, true) == 0 {
+            format!("not a function of {}; this instance was instantiated for it", interface.name())
+        } else if function.allowed(interface, self.event_mode_used) == 0 {
+            "Event Mode of co-simulation needs eventModeUsed = fmi3True at instantiation".to_string()
+        } else {
+            format!("illegal call sequence: not allowed in the {} state", phase_name(phase))
+        };
+        Err(self.core.fail_named(name, &reason))
+    }
+
+    /// Answers a function this FMU does not provide (see its capability
+    /// flags): clocks, other variable types' arrays, adjoint derivatives.
+    pub fn unsupported(&mut self, name: &str) -> Status {
+        if self.core.phase() == Phase::Fatal {
+            return Status::Error;
+        }
+        self.core.fail_named(name, "not supported by this FMU (see its capability flags)")
+    }
+
+    /// A getter or setter of a type this FMU has no variables of.
+    pub fn no_variables_of_type(&mut self, name: &str, type_name: &str, vrs: &[u32]) -> CallResult<()> {
+        if self.core.phase() == Phase::Fatal {
+            return Err(Status::Error);
+        }
+        match vrs.first() {
+            None => Ok(()),
+            Some(vr) => {
+                Err(self.core.fail_named(name, &format!("value reference {vr}: this FMU has no {type_name} variables")))
+            }
+        }
+    }
+
+    /// FMI 3.0 getters and setters pass nValues; for scalars it is nvr.
+    pub fn check_values(&mut self, name: &str, n_vr: usize, n_values: usize) -> CallResult<()> {
+        if n_vr == n_values {
+            return Ok(());
+        }
+        let message = format!("nValues = {n_values}, but {n_vr} scalar variables are named (nValueReferences)");
+        Err(self.core.fail_named(name, &message))
+    }
+
+    pub fn enter_initialization_mode(
+        &mut self,
+        tolerance: Option<f64>,
+        start: f64,
+        stop: Option<f64>,
+    ) -> CallResult<()> {
+        let core = self.core(Call::EnterInitializationMode)?;
+        core.setup_experiment(tolerance, start, stop)?;
+        core.enter_initialization_mode()
+    }
+
+    /// Co-simulation with eventModeUsed starts in Event Mode (FMI 3.0 §4.2).
+    pub fn exit_initialization_mode(&mut self) -> CallResult<()> {
+        let event_mode = self.event_mode_used;
+        let core = self.core(Call::ExitInitializationMode)?;
+        core.exit_initialization_mode()?;
+        if core.interface() == Interface::CoSimulation && event_mode {
+            core.set_phase(Phase::EventMode);
+        }
+        Ok(())
+    }
+
+    pub fn enter_event_mode(&mut self) -> CallResult<()> {
+        self.check(Function::Shared(Call::EnterEventMode))?;
+        self.core.set_phase(Phase::EventMode);
+        Ok(())
+    }
+
+    pub fn enter_step_mode(&mut self) -> CallResult<()> {
+        self.check(Function::EnterStepMode)?;
+        self.core.set_phase(Phase::StepComplete);
+        Ok(())
+    }
+
+    /// Model Exchange: the engine's event iteration. Co-simulation: the
+    /// step already handled the event; nothing is left to update.
+    pub fn update_discrete_states(&mut self) -> CallResult<EventInfo> {
+        let core = self.core(Call::NewDiscreteStates)?;
+        match core.interface() {
+            Interface::ModelExchange => core.new_discrete_states(),
+            Interface::CoSimulation => Ok(EventInfo {
+                new_discrete_states_needed: false,
+                terminate_simulation: false,
+                nominals_of_continuous_states_changed: false,
+                values_of_continuous_states_changed: false,
+                next_event_time: None,
+            }),
+        }
+    }
+
+    /// fmi3DoStep: with earlyReturnAllowed and eventModeUsed it ends at the
+    /// first zone edge or spool rest on the way and asks for Event Mode.
+    pub fn do_step(&mut self, current: f64, step: f64) -> CallResult<StepResult> {
+        let stop_at_events = self.early_return_allowed && self.event_mode_used;
+        let core = self.core(Call::DoStep)?;
+        let reached = core.do_step(current, step, stop_at_events)?;
+        let event = stop_at_events && core.stopped_at_event();
+        Ok(StepResult {
+            event_handling_needed: event,
+            terminate_simulation: false,
+            early_return: reached < current + step,
+            last_successful_time: reached,
+        })
+    }
+
+    /// The time a failed step got to.
+    pub fn last_successful_time(&self) -> f64 {
+        self.core.last_successful_time_unchecked()
+    }
+
+    pub fn number_of(&mut self, function: Function) -> CallResult<usize> {
+        self.check(function)?;
+        Ok(match function {
+            Function::GetNumberOfContinuousStates => NX,
+            _ => NZ,
+        })
+    }
+
+    pub fn snapshot(&mut self) -> CallResult<Snapshot> {
+        self.core(Call::GetFmuState)?.get_state()
+    }
+}
+
+fn phase_name(phase: Phase) -> &'static str {
+    match phase {
+        Phase::Instantiated => "Instantiated",
+        Phase::InitializationMode => "Initialization Mode",
+        Phase::StepComplete => "Step Mode",
+        Phase::StepFailed => "Step Mode after a discarded step",
+        Phase::EventMode => "Event Mode",
+        Phase::ContinuousTimeMode => "Continuous-Time Mode",
+        Phase::Terminated => "Terminated",
+        Phase::Error => "Error",
+        Phase::Fatal => "Fatal",
+    }
+}
