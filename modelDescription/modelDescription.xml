@@ -82,8 +82,10 @@
     <!-- The variables that are the event indicators, in their order (FMI 3.0
          ModelStructure/EventIndicator of the generated FMI 3.0 description). -->
     <Tool name="shell_conveyor">
-      <EventIndicator valueReference="421"/>
-      <EventIndicator valueReference="422"/>
+      <EventIndicators xmlns="urn:shell-conveyor:event-indicators">
+        <EventIndicator valueReference="421"/>
+        <EventIndicator valueReference="422"/>
+      </EventIndicators>
     </Tool>
   </VendorAnnotations>
   <ModelVariables>

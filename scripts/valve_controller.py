@@ -23,10 +23,18 @@ Communication points: the grid k*step, plus the switching times (close at
 the located pass end, reopen at close + pause), which are stepped to
 exactly; after a switch the master returns to the grid.
 
+Event-exact switching by early return (--fmi3). The FMI 3.0 FMU
+(dist/ShellConveyor-fmi3.fmu), instantiated through fmpy's FMU3Slave with
+eventModeUsed and earlyReturnAllowed, ends fmi3DoStep at every zone edge and
+spool rest on the way (earlyReturn, lastSuccessfulTime = the event time,
+eventHandlingNeeded). The controller enters Event Mode there, closes the
+valve if a pass has just ended, and goes on in Step Mode: no saved states,
+no rollback, no bisection. --compare runs both and prints the differences.
+
 Usage:
   .venv/bin/python scripts/valve_controller.py [--fmu PATH] [--dof 1|2]
       [--step 1e-3] [--passes 3] [--pause 2.0] [--load-case empty_clean]
-      [--out out/]
+      [--out out/] [--fmi3 | --compare]
 
 Writes <out>/valve_controller_dof<d>_<case>.csv (one row per communication
 point) and .png (x_conv, omega1, p1 and p2, valve_opening vs time) and
@@ -51,12 +59,14 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import (FMU2Slave, defaultCallbacks, fmi2CallbackFunctions,
                        fmi2CallbackLoggerTYPE)
+from fmpy.fmi3 import FMU3Slave
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import conveyor_cases as cc  # noqa: E402  (load-case table, model documentation §5)
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_FMU = REPO_ROOT / "dist" / "ShellConveyor.fmu"
+DEFAULT_FMU3 = REPO_ROOT / "dist" / "ShellConveyor-fmi3.fmu"
 
 # Bisection stops when the bracket of the pass end is this narrow [s].
 SWITCH_TOLERANCE = 1e-6
@@ -230,6 +240,110 @@ class ConveyorSlave:
         return sorted(times)
 
 
+class ConveyorSlave3:
+    """The FMI 3.0 FMU as an FMU3Slave with Event Mode and early return."""
+
+    def __init__(self, fmu_path=DEFAULT_FMU3, instance_name="valve_controller_fmi3",
+                 event_mode=True, log_events=False):
+        self.fmu_path = Path(fmu_path)
+        self.model_description = read_model_description(str(self.fmu_path))
+        self.unzipdir = extract(str(self.fmu_path))
+        md = self.model_description
+        self.variables = {v.name: v for v in md.modelVariables}
+        self.slave = FMU3Slave(guid=md.guid, unzipDirectory=self.unzipdir,
+                               modelIdentifier=md.coSimulation.modelIdentifier,
+                               instanceName=instance_name)
+        self.event_mode = event_mode
+        self.log_events = log_events
+        self.log: list[str] = []
+        self._real_vrs = [self.vr(n) for n in REAL_OUTPUTS]
+        self.instantiated = False
+
+    def vr(self, name: str) -> int:
+        return self.variables[name].valueReference
+
+    def default_tolerance(self) -> float:
+        de = self.model_description.defaultExperiment
+        return float(de.tolerance) if de is not None and de.tolerance else 1e-6
+
+    def start(self, parameters: dict, start_time: float = 0.0, tolerance: float | None = None,
+              valve_command: float = 1.0) -> None:
+        def log_message(env, status, category, message):
+            if self.log_events:
+                self.log.append(message.decode("utf-8", "replace"))
+            elif status >= 1:
+                print(message.decode("utf-8", "replace"), file=sys.stderr)
+        s = self.slave
+        s.instantiate(loggingOn=self.log_events, eventModeUsed=self.event_mode,
+                      earlyReturnAllowed=self.event_mode, logMessage=log_message)
+        self.instantiated = True
+        if self.log_events:
+            s.setDebugLogging(False, [])
+            s.setDebugLogging(True, ["logEvents"])
+        for name, value in parameters.items():
+            self.set(name, value)
+        self.set("valve_command", valve_command)
+        s.enterInitializationMode(tolerance=tolerance if tolerance is not None else self.default_tolerance(),
+                                  startTime=start_time)
+        s.exitInitializationMode()
+        if self.event_mode:  # co-simulation with Event Mode starts in it
+            s.updateDiscreteStates()
+            s.enterStepMode()
+
+    def stop(self) -> None:
+        if self.instantiated:
+            self.slave.terminate()
+            self.slave.freeInstance()
+            self.instantiated = False
+
+    def close(self) -> None:
+        self.stop()
+        if self.unzipdir is not None:
+            shutil.rmtree(self.unzipdir, ignore_errors=True)
+            self.unzipdir = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def set(self, name: str, value) -> None:
+        v = self.variables[name]
+        if v.type == "Float64":
+            self.slave.setFloat64([v.valueReference], [float(value)])
+        elif v.type == "Int32":
+            self.slave.setInt32([v.valueReference], [int(value)])
+        elif v.type == "Boolean":
+            self.slave.setBoolean([v.valueReference], [bool(value)])
+        else:
+            raise TypeError(f"{name}: unsupported type {v.type}")
+
+    def get(self, name: str):
+        v = self.variables[name]
+        if v.type == "Float64":
+            return self.slave.getFloat64([v.valueReference])[0]
+        if v.type == "Int32":
+            return self.slave.getInt32([v.valueReference])[0]
+        if v.type == "Boolean":
+            return bool(self.slave.getBoolean([v.valueReference])[0])
+        raise TypeError(f"{name}: unsupported type {v.type}")
+
+    def passes(self) -> int:
+        return self.get("passes")
+
+    def outputs(self) -> tuple:
+        reals = self.slave.getFloat64(self._real_vrs)
+        return tuple(reals) + (self.get("engaged"), self.passes())
+
+    def do_step(self, t: float, h: float):
+        """(eventHandlingNeeded, time reached)."""
+        event, terminate, early, t_last = self.slave.doStep(t, h)
+        if terminate:
+            raise RuntimeError(f"the FMU asked to terminate at {t_last} s")
+        return event, (t_last if early else t + h)
+
+
 @dataclass
 class Cycle:
     """One pass and the closed period after it."""
@@ -269,6 +383,7 @@ class ControllerResult:
     cycles: list = field(default_factory=list)
     doStep_calls: int = 0
     rollbacks: int = 0
+    early_returns: int = 0
     wall_time: float = 0.0
 
     @property
@@ -419,6 +534,84 @@ def run(fmu_path=DEFAULT_FMU, dof: int = 1, step: float = 1e-3, passes: int = 3,
     return result
 
 
+def run_fmi3(fmu_path=DEFAULT_FMU3, dof: int = 1, step: float = 1e-3, passes: int = 3,
+             pause: float = 2.0, load_case: str = "empty_clean", tolerance: float | None = None,
+             t_max: float | None = None) -> ControllerResult:
+    """The same open/close cycle, switched at the FMU's early returns."""
+    if not (step > 0 and passes >= 1 and pause > 0):
+        raise ValueError("need step > 0, passes >= 1, pause > 0")
+    slave = ConveyorSlave3(fmu_path)
+    wall0 = _time.perf_counter()
+    try:
+        tol = tolerance if tolerance is not None else slave.default_tolerance()
+        slave.start(case_parameters(load_case, dof), tolerance=tol, valve_command=1.0)
+        x_step = slave.get("x_step")
+        if t_max is None:
+            t_max = passes * (15.0 + pause) + 10.0
+        rows = []
+        command = 1.0
+
+        def record(t):
+            rows.append((t, command) + slave.outputs())
+
+        t = 0.0
+        record(t)
+        n_calls = n_early = done = 0
+        t_open = 0.0
+        t_reopen_due = None
+        closes = []
+        passes_seen = slave.passes()
+        while True:
+            t_next = _grid_after(t, step)
+            if t_reopen_due is not None and t_reopen_due <= t_next + 1e-12:
+                t_next = t_reopen_due
+            if t_next > t_max:
+                raise RuntimeError(f"t_max = {t_max} s reached after {done} passes")
+            event, t_reached = slave.do_step(t, t_next - t)
+            n_calls += 1
+            if event:
+                # A zone edge or spool rest at t_reached: react in Event Mode.
+                n_early += t_reached < t_next
+                slave.slave.enterEventMode()
+                p_new = slave.passes()
+                if p_new != passes_seen and command > 0.0:
+                    command = 0.0
+                    slave.set("valve_command", command)
+                    done += 1
+                    closes.append((t_reached, 0.0, t_open))
+                    t_reopen_due = t_reached + pause
+                passes_seen = p_new
+                slave.slave.updateDiscreteStates()
+                slave.slave.enterStepMode()
+                t = t_reached
+                if t < t_next:
+                    record(t)
+                    continue
+            t = t_next
+            passes_seen = slave.passes()
+            if t_reopen_due is not None and t == t_reopen_due:
+                if done >= passes:
+                    record(t)
+                    break
+                command = 1.0
+                slave.set("valve_command", command)
+                t_open = t
+                t_reopen_due = None
+            record(t)
+        slave.stop()
+    finally:
+        slave.close()
+    dtype = [(c, np.float64) for c in COLUMNS[:-2]] + [("engaged", np.bool_), ("passes", np.int64)]
+    data = np.array(rows, dtype=dtype)
+    result = ControllerResult(dof=dof, step=step, pause=pause, load_case=load_case,
+                              n_passes=passes, tolerance=tol, x_step=x_step, data=data,
+                              doStep_calls=n_calls, early_returns=n_early,
+                              wall_time=_time.perf_counter() - wall0)
+    result.cycles = [_analyse_cycle(data, k + 1, tc, br, to, pause, x_step)
+                     for k, (tc, br, to) in enumerate(closes)]
+    return result
+
+
 def _analyse_cycle(d, k, t_close, bracket, t_open, pause, x_step) -> Cycle:
     t = d["time"]
     t_reopen = t_close + pause
@@ -501,7 +694,7 @@ def print_summary(res: ControllerResult, file=None) -> None:
     p(f"ShellConveyor valve controller: dof {res.dof}, load case {res.load_case}, "
       f"communication step {res.step:g} s, pause {res.pause:g} s, tolerance {res.tolerance:g}")
     p(f"x_step = {res.x_step:.9f} m; {res.doStep_calls} doStep calls, "
-      f"{res.rollbacks} rollbacks, {res.wall_time:.2f} s wall")
+      f"{res.rollbacks} rollbacks, {res.early_returns} early returns, {res.wall_time:.2f} s wall")
     p(f"{'pass':>4} {'opened [s]':>12} {'engaged [s]':>12} {'closed [s]':>14} {'bracket':>9} "
       f"{'x rest [m]':>12} {'|x-k*xs|max':>11} {'min w1':>8} {'max p2':>8} "
       f"{'net phi1':>9} {'w1 end':>10} {'creep':>10}")
@@ -535,13 +728,35 @@ def main(argv=None) -> int:
     ap.add_argument("--tolerance", type=float, default=None,
                     help="FMU tolerance for setupExperiment (default: the FMU's DefaultExperiment)")
     ap.add_argument("--out", default=str(REPO_ROOT / "out"), help="output directory (default out/)")
+    mode = ap.add_mutually_exclusive_group()
+    mode.add_argument("--fmi3", action="store_true",
+                      help="switch at the early returns of the FMI 3.0 FMU (default dist/ShellConveyor-fmi3.fmu)")
+    mode.add_argument("--compare", action="store_true",
+                      help="run the FMI 2.0 rollback and the FMI 3.0 early-return controller, print both")
+    ap.add_argument("--fmu3", default=str(DEFAULT_FMU3), help="FMI 3.0 FMU for --compare")
     args = ap.parse_args(argv)
 
-    res = run(args.fmu, dof=args.dof, step=args.step, passes=args.passes, pause=args.pause,
-              load_case=args.load_case, tolerance=args.tolerance)
+    kwargs = dict(dof=args.dof, step=args.step, passes=args.passes, pause=args.pause,
+                  load_case=args.load_case, tolerance=args.tolerance)
+    if args.compare:
+        res2 = run(args.fmu, **kwargs)
+        res3 = run_fmi3(args.fmu3, **kwargs)
+        print("== FMI 2.0, rollback and bisection")
+        print_summary(res2)
+        print("== FMI 3.0, early return")
+        print_summary(res3)
+        dt = max(abs(a - b) for a, b in zip(res2.switch_times, res3.switch_times))
+        dx = max(abs(a.x_rest - b.x_rest) for a, b in zip(res2.cycles, res3.cycles))
+        print(f"largest difference of the switching times: {dt:.3e} s; of the rest positions: {dx:.3e} m")
+        print(f"doStep calls: {res2.doStep_calls} (FMI 2.0) vs {res3.doStep_calls} (FMI 3.0); "
+              f"wall time {res2.wall_time:.3f} s vs {res3.wall_time:.3f} s")
+        return 0
+    fmu3 = args.fmi3
+    res = run_fmi3(args.fmu if args.fmu != str(DEFAULT_FMU) else args.fmu3, **kwargs) if fmu3 \
+        else run(args.fmu, **kwargs)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    stem = out / f"valve_controller_dof{args.dof}_{args.load_case}"
+    stem = out / f"valve_controller{'_fmi3' if fmu3 else ''}_dof{args.dof}_{args.load_case}"
     write_csv(stem.with_suffix(".csv"), res.data)
     plot(stem.with_suffix(".png"), res)
     print_summary(res)

@@ -1,6 +1,8 @@
-//! Packs the FMU: `fmu-package LIBRARY MODEL_DIR OUTPUT` zips
-//! MODEL_DIR/modelDescription.xml, MODEL_DIR/documentation/ and LIBRARY (as
-//! binaries/linux64/<modelIdentifier>.so) into OUTPUT.
+//! Packs the FMU: `fmu-package [--description XML] LIBRARY MODEL_DIR OUTPUT`
+//! zips MODEL_DIR/modelDescription.xml (or XML, e.g. the FMI 3.0 description
+//! build.rs generates), MODEL_DIR/documentation/ and LIBRARY (as
+//! binaries/<platform>/<modelIdentifier>.so, the platform folder named as
+//! the description's fmiVersion wants) into OUTPUT.
 
 use std::fs;
 use std::io::Write;
@@ -16,6 +18,17 @@ fn model_identifier(xml: &str) -> Option<&str> {
     let start = element.find("modelIdentifier=\"")? + "modelIdentifier=\"".len();
     let length = element[start..].find('"')?;
     Some(&element[start..start + length])
+}
+
+/// The binaries folder: FMI 2.0 names platforms `linux64`, FMI 3.0 by
+/// architecture-system tuple.
+fn platform_folder(xml: &str) -> Result<&'static str, String> {
+    let start = xml.find("fmiVersion=\"").ok_or("no fmiVersion in the model description")? + "fmiVersion=\"".len();
+    match &xml[start..start + xml[start..].find('"').ok_or("unterminated fmiVersion")?] {
+        "2.0" => Ok("linux64"),
+        version if version.starts_with("3.") => Ok("x86_64-linux"),
+        version => Err(format!("fmiVersion {version} is neither 2.0 nor 3.x")),
+    }
 }
 
 fn files_below(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
@@ -34,10 +47,11 @@ fn files_below(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
     Ok(files)
 }
 
-fn package(library: &Path, model_dir: &Path, output: &Path) -> Result<(), String> {
-    let description_path = model_dir.join("modelDescription.xml");
+fn package(library: &Path, model_dir: &Path, description: Option<&Path>, output: &Path) -> Result<(), String> {
+    let description_path = description.map_or_else(|| model_dir.join("modelDescription.xml"), Path::to_path_buf);
     let xml = fs::read_to_string(&description_path).map_err(|e| format!("{}: {e}", description_path.display()))?;
     let identifier = model_identifier(&xml).ok_or("no CoSimulation modelIdentifier in the model description")?;
+    let platform = platform_folder(&xml)?;
     let binary = fs::read(library).map_err(|e| format!("{}: {e}", library.display()))?;
     if let Some(parent) = output.parent() {
         fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
@@ -50,7 +64,7 @@ fn package(library: &Path, model_dir: &Path, output: &Path) -> Result<(), String
         zip.write_all(bytes).map_err(|e| e.to_string())
     };
     add("modelDescription.xml", xml.as_bytes())?;
-    add(&format!("binaries/linux64/{identifier}.so"), &binary)?;
+    add(&format!("binaries/{platform}/{identifier}.so"), &binary)?;
     let documentation = model_dir.join("documentation");
     for path in files_below(&documentation).map_err(|e| e.to_string())? {
         let relative = path.strip_prefix(&documentation).expect("below the folder");
@@ -62,12 +76,17 @@ fn package(library: &Path, model_dir: &Path, output: &Path) -> Result<(), String
 }
 
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().collect();
+    let mut args: Vec<String> = std::env::args().collect();
+    let mut description = None;
+    if args.len() == 6 && args[1] == "--description" {
+        description = Some(PathBuf::from(args.remove(2)));
+        args.remove(1);
+    }
     if args.len() != 4 {
-        eprintln!("usage: fmu-package LIBRARY MODEL_DIR OUTPUT");
+        eprintln!("usage: fmu-package [--description XML] LIBRARY MODEL_DIR OUTPUT");
         return ExitCode::from(2);
     }
-    match package(Path::new(&args[1]), Path::new(&args[2]), Path::new(&args[3])) {
+    match package(Path::new(&args[1]), Path::new(&args[2]), description.as_deref(), Path::new(&args[3])) {
         Ok(()) => {
             println!("wrote {}", args[3]);
             ExitCode::SUCCESS
