@@ -125,9 +125,9 @@ class ConveyorFMU:
 
 
 def _parse_start(variable):
-    if variable.type == "Real":
+    if variable.type in ("Real", "Float64"):
         return float(variable.start)
-    if variable.type in ("Integer", "Enumeration"):
+    if variable.type in ("Integer", "Int32", "Enumeration"):
         return int(variable.start)
     if variable.type == "Boolean":
         return variable.start in ("true", "1")
