@@ -33,11 +33,15 @@ use crate::variables::{GUID, LOG_CATEGORIES};
 const INSTANCE_TAG: u64 = 0x5348_454c_4c43_4f4e; // "SHELLCON"
 const STATE_TAG: u64 = 0x5343_4f4e_5354_4154; // "SCONSTAT"
 
+/// `repr(C)` with the tag first: the FMI 3.0 exports read the tag of
+/// whatever instance pointer they get, also one of these.
+#[repr(C)]
 struct Component {
     tag: u64,
     instance: Instance,
 }
 
+#[repr(C)]
 struct StateBox {
     tag: u64,
     snapshot: Snapshot,
@@ -127,9 +131,14 @@ unsafe fn component<'a>(c: fmi2Component) -> Option<&'a mut Component> {
     }
     // SAFETY: non-NULL and aligned; by the FMI contract it came from
     // fmi2Instantiate (a leaked Box<Component>) and is used by one thread at
-    // a time. The tag check refuses freed or foreign blocks we can detect.
-    let component = unsafe { &mut *component };
-    (component.tag == INSTANCE_TAG).then_some(component)
+    // a time. The tag is read on its own first, so freed or foreign blocks we
+    // can detect (an FMI 3.0 instance too) are refused before any reference.
+    let tag = unsafe { component.cast::<u64>().read() };
+    if tag != INSTANCE_TAG {
+        return None;
+    }
+    // SAFETY: the tag says it is a live FMI 2.0 component.
+    Some(unsafe { &mut *component })
 }
 
 /// Borrows `n` elements at `pointer`; `None` if it is NULL while n > 0 or the

@@ -17,6 +17,9 @@ use crate::variables::{GUID, LOG_CATEGORIES};
 /// Marks live FMI 3.0 instances (an FMI 2.0 component is refused).
 const INSTANCE_TAG: u64 = 0x5348_454c_4c33_4f4e; // "SHELL3ON"
 
+/// `repr(C)` with the tag first, like the FMI 2.0 component: either kind
+/// of pointer can be told apart by its first word.
+#[repr(C)]
 struct Component {
     tag: u64,
     instance: Fmi3Instance,
@@ -63,9 +66,15 @@ unsafe fn component<'a>(c: fmi3Instance) -> Option<&'a mut Component> {
     }
     // SAFETY: non-NULL and aligned; by the FMI contract it came from an
     // fmi3Instantiate* function (a leaked Box<Component>) and is used by one
-    // thread at a time. The tag refuses freed or foreign blocks we can detect.
-    let component = unsafe { &mut *component };
-    (component.tag == INSTANCE_TAG).then_some(component)
+    // thread at a time. The tag is read first, on its own: an FMI 2.0
+    // component of this library also starts with its (different) tag, so
+    // mixing the two up is refused without reading past its end.
+    let tag = unsafe { component.cast::<u64>().read() };
+    if tag != INSTANCE_TAG {
+        return None;
+    }
+    // SAFETY: the tag says it is a live FMI 3.0 component.
+    Some(unsafe { &mut *component })
 }
 
 /// Runs `body` on the instance behind `c`: NULL and foreign pointers are
@@ -93,10 +102,10 @@ fn null_argument(instance: &mut Fmi3Instance, name: &str, argument: &str, n: usi
 
 /// Writes through out-pointers after checking them all.
 macro_rules! out_pointers {
-    ($instance:expr, $name:expr, $($pointer:ident),+) => {
+    ($instance:expr, $name:expr, $($pointer:ident => $argument:literal),+ $(,)?) => {
         $(
             if $pointer.is_null() || !$pointer.is_aligned() {
-                return null_argument($instance, $name, stringify!($pointer), 1);
+                return null_argument($instance, $name, $argument, 1);
             }
         )+
     };
@@ -323,12 +332,12 @@ pub unsafe extern "C" fn fmi3UpdateDiscreteStates(
             out_pointers!(
                 instance,
                 "fmi3UpdateDiscreteStates",
-                discrete_states_need_update,
-                terminate_simulation,
-                nominals_changed,
-                values_changed,
-                next_event_time_defined,
-                next_event_time
+                discrete_states_need_update => "discreteStatesNeedUpdate",
+                terminate_simulation => "terminateSimulation",
+                nominals_changed => "nominalsOfContinuousStatesChanged",
+                values_changed => "valuesOfContinuousStatesChanged",
+                next_event_time_defined => "nextEventTimeDefined",
+                next_event_time => "nextEventTime",
             );
             match instance.update_discrete_states() {
                 Ok(info) => {
@@ -694,7 +703,7 @@ pub unsafe extern "C" fn fmi3SerializedFMUStateSize(
             if let Err(status) = instance.check(Function::Shared(call)) {
                 return to_fmi(status);
             }
-            out_pointers!(instance, "fmi3SerializedFMUStateSize", size);
+            out_pointers!(instance, "fmi3SerializedFMUStateSize", size => "size");
             let core = instance.unchecked();
             let Some(saved) = snapshot(state) else {
                 return to_fmi(core.fail(call, "FMUState is NULL or not a state of this FMU"));
@@ -759,7 +768,7 @@ pub unsafe extern "C" fn fmi3DeserializeFMUState(
             if let Err(status) = instance.check(Function::Shared(Call::DeSerializeFmuState)) {
                 return to_fmi(status);
             }
-            out_pointers!(instance, name, state);
+            out_pointers!(instance, name, state => "FMUState");
             let Some(bytes) = slice(serialized, size) else {
                 return null_argument(instance, name, "serializedState", size);
             };
@@ -795,10 +804,10 @@ pub unsafe extern "C" fn fmi3DoStep(
             out_pointers!(
                 instance,
                 "fmi3DoStep",
-                event_handling_needed,
-                terminate_simulation,
-                early_return,
-                last_successful_time
+                event_handling_needed => "eventHandlingNeeded",
+                terminate_simulation => "terminateSimulation",
+                early_return => "earlyReturn",
+                last_successful_time => "lastSuccessfulTime",
             );
             match instance.do_step(current_communication_point, communication_step_size) {
                 Ok(result) => {
@@ -865,7 +874,12 @@ pub unsafe extern "C" fn fmi3CompletedIntegratorStep(
     // for NULL and alignment before they are written.
     unsafe {
         with_instance(c, "fmi3CompletedIntegratorStep", |instance| {
-            out_pointers!(instance, "fmi3CompletedIntegratorStep", enter_event_mode, terminate_simulation);
+            out_pointers!(
+                instance,
+                "fmi3CompletedIntegratorStep",
+                enter_event_mode => "enterEventMode",
+                terminate_simulation => "terminateSimulation",
+            );
             match instance.core(Call::CompletedIntegratorStep).and_then(|core| core.completed_integrator_step()) {
                 Ok((event, terminate)) => {
                     *enter_event_mode = event;
@@ -941,7 +955,7 @@ macro_rules! count {
             // for NULL and alignment before it is written.
             unsafe {
                 with_instance(c, stringify!($export), |instance| {
-                    out_pointers!(instance, stringify!($export), n);
+                    out_pointers!(instance, stringify!($export), n => "n");
                     match instance.number_of($function) {
                         Ok(count) => {
                             *n = count;
