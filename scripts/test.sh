@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Runs every test: formatting and lints, the Rust model and C-API tests, the
-# C-API lifecycle under valgrind, the fmpy tests against the packed FMU, and
+# Runs every test: formatting and lints, the Rust model and C-API tests (FMI 2.0
+# and 3.0), the C-API lifecycle under valgrind, the fmpy tests against both
+# packed FMUs (dist/ShellConveyor.fmu, dist/ShellConveyor-fmi3.fmu), and
 # the same FMU run by two independent importers (fmi-sim, fmi-rs).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -28,6 +29,7 @@ valgrind -q --error-exitcode=1 --leak-check=full --show-possibly-lost=no --error
 echo "== FMU package and fmpy tests"
 bash scripts/build_fmu.sh
 .venv/bin/fmpy validate dist/ShellConveyor.fmu
+.venv/bin/fmpy validate dist/ShellConveyor-fmi3.fmu
 .venv/bin/python -m pytest tests/python -q --ignore=tests/python/test_importers.py
 
 echo "== Second importers: fmi-sim and fmi-rs against fmpy"

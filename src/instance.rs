@@ -979,13 +979,17 @@ impl Instance {
         if ours == theirs {
             return Ok(());
         }
-        let message = format!(
-            "the state is of an {} {} instance; this instance is {} {}",
-            theirs.0.name(),
-            theirs.1.name(),
-            ours.0.name(),
-            ours.1.name()
-        );
+        let message = if ours.0 == theirs.0 {
+            format!("the state is of a {} instance; this instance is {}", theirs.1.name(), ours.1.name())
+        } else {
+            format!(
+                "the state is of an {} {} instance; this instance is {} {}",
+                theirs.0.name(),
+                theirs.1.name(),
+                ours.0.name(),
+                ours.1.name()
+            )
+        };
         Err(self.fail(call, &message))
     }
 

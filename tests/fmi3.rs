@@ -111,10 +111,9 @@ impl Instance {
         let vrs: Vec<u32> = names.iter().map(|n| vr(n)).collect();
         let mut values = vec![f64::NAN; vrs.len()];
         // SAFETY: live instance, arrays of the stated lengths.
-        assert_eq!(
-            unsafe { lib().fmi3GetFloat64(self.c, vrs.as_ptr(), vrs.len(), values.as_mut_ptr(), values.len()) },
-            OK
-        );
+        let status =
+            unsafe { lib().fmi3GetFloat64(self.c, vrs.as_ptr(), vrs.len(), values.as_mut_ptr(), values.len()) };
+        assert_eq!(status, OK);
         values
     }
 

@@ -294,3 +294,41 @@ fn analytic_jacobians_match_finite_differences() {
         }
     }
 }
+
+/// Stopping at events (what FMI 3.0's early return uses) changes nothing of
+/// the trajectory: the stops are the events a plain run reports, to the bit,
+/// and the state at the end is the same; an event the integrator handled
+/// ahead of a short stop time is still stopped at by the next call.
+#[test]
+fn advancing_to_events_stops_at_every_event_of_a_plain_run() {
+    for dof in [Dof::One, Dof::Two] {
+        let plant = Plant::new(full_dirty(), dof).unwrap();
+        let mut plain = Simulation::new(plant, 0.0, 1e-6, 1.0);
+        let mut expected = Vec::new();
+        plain.advance_to(8.0, &mut |event| expected.push(event.time())).unwrap();
+        let mut stopping = Simulation::new(plant, 0.0, 1e-6, 1.0);
+        let mut stops = Vec::new();
+        // Stop times just before each event: the integrator's step across
+        // the stop time finds the event ahead of it; the next call must stop
+        // there without stepping.
+        let mut targets: Vec<f64> = expected.iter().flat_map(|&e| [e - 1e-7, e + 0.5]).collect();
+        targets.push(8.0);
+        let mut t: f64 = 0.0;
+        for target in targets {
+            if target <= t {
+                continue;
+            }
+            let reached = stopping.advance_to_event(target, &mut |_| {}).unwrap();
+            assert!(reached <= target && reached > t);
+            if stopping.last_event_time() == Some(reached) {
+                stops.push(reached);
+            }
+            t = reached;
+        }
+        assert!(stopping.integrator_time() >= 8.0);
+        assert!(expected.len() >= 3, "{expected:?}");
+        assert_eq!(stops, expected, "{dof:?}");
+        assert_eq!(stopping.outputs().x_conv, plain.outputs().x_conv);
+        assert_eq!(stopping.outputs().p1, plain.outputs().p1);
+    }
+}
