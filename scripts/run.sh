@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The main job: builds the FMU and runs the paper's scenarios through fmpy,
+# The main job: builds both FMUs (FMI 2.0 and 3.0) and runs the paper's scenarios through fmpy,
 # writing CSV results and PNG plots into out/.
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -27,6 +27,9 @@ SIGNALS = ("p1", "p2", "omega1", "x_conv", "v_conv", "valve_opening", "M_M", "al
 REL_TOL = 1e-9
 CVODE_TOLERANCE = 1e-7
 EVENT_RE = re.compile(r"^t = ([0-9.eE+-]+) s: ")
+# fmpy's native logger proxy keeps a pointer to the last Python logger it
+# wrapped, and FMUs instantiated later call it: keep those loggers alive.
+_EVENT_LOGGERS = []
 
 
 @pytest.fixture(scope="session")
@@ -108,6 +111,7 @@ def fmi2_event_times(conveyor, case, dof, stop):
         slave.do_step(t, k * h - t)
         t = k * h
     slave.stop()
+    _EVENT_LOGGERS.append(slave)
     times = sorted({float(m.group(1)) for m in map(EVENT_RE.match, slave.log) if m})
     return [x for x in times if x < stop - 1e-6]
 
