@@ -16,15 +16,22 @@ echo "== Rust tests (model, solver, C API)"
 cargo build --release --locked -p shell_conveyor
 cargo test --release --locked
 
-echo "== C API under valgrind (one lifecycle per model, saved states, leaks)"
-test_binary=$(cargo test --release --locked --test c_api --no-run --message-format=json 2>/dev/null |
-  .venv/bin/python -c 'import json, sys
+echo "== C API under valgrind (one lifecycle per model, saved states, leaks; FMI 3.0 early return)"
+test_binary() {
+  cargo test --release --locked --test "$1" --no-run --message-format=json 2>/dev/null |
+    .venv/bin/python -c 'import json, sys
 for line in sys.stdin:
     m = json.loads(line)
-    if m.get("reason") == "compiler-artifact" and m["target"]["name"] == "c_api" and m.get("executable"):
-        print(m["executable"])')
-valgrind -q --error-exitcode=1 --leak-check=full --show-possibly-lost=no --errors-for-leak-kinds=definite,indirect \
-  "$test_binary" --exact full_lifecycle_of_both_models --test-threads 1
+    if m.get("reason") == "compiler-artifact" and m["target"]["name"] == sys.argv[1] and m.get("executable"):
+        print(m["executable"])' "$1"
+}
+valgrind_test() {
+  valgrind -q --error-exitcode=1 --leak-check=full --show-possibly-lost=no --errors-for-leak-kinds=definite,indirect \
+    "$(test_binary "$1")" --exact "$2" --test-threads 1
+}
+valgrind_test c_api full_lifecycle_of_both_models
+valgrind_test fmi3 early_return_stops_at_every_event_and_event_mode_takes_the_valve_command
+valgrind_test fmi3 states_round_trip_and_fmi2_states_are_refused
 
 echo "== FMU package and fmpy tests"
 bash scripts/build_fmu.sh

@@ -677,19 +677,7 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
 }
 
 // ---------------------------------------------------------------------------
-// Not supported: present, and answering fmi2Error with a reason
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
-    c: fmi2Component,
-    _vr: *const fmi2ValueReference,
-    _nvr: usize,
-    _order: *const fmi2Integer,
-    _value: *const fmi2Real,
-) -> fmi2Status {
-    // SAFETY: see the module's safety contract; no array is touched.
-    unsafe { with_instance(c, "fmi2SetRealInputDerivatives", |i| to_fmi(i.unsupported(Call::SetRealInputDerivatives))) }
-}
+// Output derivatives of co-simulation (order 1)
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
@@ -710,6 +698,21 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
             status_of(instance.output_derivatives(vrs, orders, values))
         })
     }
+}
+
+// ---------------------------------------------------------------------------
+// Not supported: present, and answering fmi2Error with a reason
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+    c: fmi2Component,
+    _vr: *const fmi2ValueReference,
+    _nvr: usize,
+    _order: *const fmi2Integer,
+    _value: *const fmi2Real,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract; no array is touched.
+    unsafe { with_instance(c, "fmi2SetRealInputDerivatives", |i| to_fmi(i.unsupported(Call::SetRealInputDerivatives))) }
 }
 
 #[no_mangle]

@@ -438,6 +438,10 @@ fn fuzzed_call_sequences_never_crash_or_go_fatal() {
         } else {
             Instance::co_simulation(round % 2 == 0, round % 4 == 0)
         };
+        // Half of the rounds start initialised (co-simulation: in Step Mode).
+        if round % 2 == 1 {
+            fmu.initialise(1 + (round % 4 == 1) as i32);
+        }
         let mut t = 0.0;
         for _ in 0..60 {
             let r = reals[random.below(reals.len() as u64) as usize];
@@ -482,5 +486,51 @@ fn fuzzed_call_sequences_never_crash_or_go_fatal() {
                 t = 0.0;
             }
         }
+    }
+}
+
+/// Serialized FMI 3.0 states with bytes flipped, cut or appended: refused
+/// with Error or (if the change hits no checked field) restored, never a crash.
+#[test]
+fn fuzzed_serialized_states_are_refused_or_restored() {
+    let fmu = Instance::co_simulation(true, true);
+    fmu.initialise(2);
+    assert_eq!(fmu.update(), OK);
+    // SAFETY: live instance, valid pointers and buffers of the stated sizes.
+    unsafe {
+        assert_eq!(lib().fmi3EnterStepMode(fmu.c), OK);
+        assert_eq!(fmu.step(0.0, 0.5).0, OK);
+        let mut state: fmi3FMUState = std::ptr::null_mut();
+        assert_eq!(lib().fmi3GetFMUState(fmu.c, &mut state), OK);
+        let mut size = 0;
+        assert_eq!(lib().fmi3SerializedFMUStateSize(fmu.c, state, &mut size), OK);
+        let mut bytes = vec![0u8; size];
+        assert_eq!(lib().fmi3SerializeFMUState(fmu.c, state, bytes.as_mut_ptr(), size), OK);
+        assert_eq!(lib().fmi3FreeFMUState(fmu.c, &mut state), OK);
+        let mut random = Random(0x2545_f491_4f6c_dd1d);
+        let mut refused = 0;
+        for _ in 0..300 {
+            let mut mutated = bytes.clone();
+            match random.below(3) {
+                0 => {
+                    let i = random.below(size as u64) as usize;
+                    mutated[i] ^= 1 << random.below(8);
+                }
+                1 => mutated.truncate(random.below(size as u64) as usize),
+                _ => mutated.extend_from_slice(&[random.below(256) as u8]),
+            }
+            let mut restored: fmi3FMUState = std::ptr::null_mut();
+            let status = lib().fmi3DeserializeFMUState(fmu.c, mutated.as_ptr(), mutated.len(), &mut restored);
+            assert!(status == OK || status == ERROR, "status {status}");
+            if status == OK {
+                assert_eq!(lib().fmi3FreeFMUState(fmu.c, &mut restored), OK);
+            } else {
+                refused += 1;
+                assert!(restored.is_null());
+                assert_eq!(lib().fmi3Reset(fmu.c), OK);
+            }
+        }
+        // A checksum covers the bytes: every change is refused.
+        assert_eq!(refused, 300);
     }
 }

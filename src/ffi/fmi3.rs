@@ -400,9 +400,10 @@ getter!(fmi3GetFloat64, fmi3Float64, Call::GetReal, get_real);
 getter!(fmi3GetInt32, fmi3Int32, Call::GetInteger, get_integer);
 getter!(fmi3GetBoolean, fmi3Boolean, Call::GetBoolean, get_boolean);
 
-/// A setter of a type the FMU has.
+/// A setter of a type the FMU has; `$status` turns the instance's answer
+/// into a status (only Float64 can warn: a clamped valve command).
 macro_rules! setter {
-    ($export:ident, $type:ty, $call:expr, $method:ident) => {
+    ($export:ident, $type:ty, $call:expr, $method:ident, $status:expr) => {
         #[no_mangle]
         pub unsafe extern "C" fn $export(
             c: fmi3Instance,
@@ -430,7 +431,7 @@ macro_rules! setter {
                     };
                     match instance.core($call) {
                         Ok(core) => match core.$method(vrs, values) {
-                            Ok(status) => to_fmi(status.into()),
+                            Ok(answer) => to_fmi($status(answer)),
                             Err(status) => to_fmi(status),
                         },
                         Err(status) => to_fmi(status),
@@ -441,15 +442,9 @@ macro_rules! setter {
     };
 }
 
-impl From<()> for Status {
-    fn from((): ()) -> Status {
-        Status::Ok
-    }
-}
-
-setter!(fmi3SetFloat64, fmi3Float64, Call::SetReal, set_real);
-setter!(fmi3SetInt32, fmi3Int32, Call::SetInteger, set_integer);
-setter!(fmi3SetBoolean, fmi3Boolean, Call::SetBoolean, set_boolean);
+setter!(fmi3SetFloat64, fmi3Float64, Call::SetReal, set_real, |status: Status| status);
+setter!(fmi3SetInt32, fmi3Int32, Call::SetInteger, set_integer, |()| Status::Ok);
+setter!(fmi3SetBoolean, fmi3Boolean, Call::SetBoolean, set_boolean, |()| Status::Ok);
 
 /// Getters and setters of types the FMU has no variables of: fine for no
 /// variables, an error naming the first value reference otherwise.
