@@ -403,7 +403,7 @@ impl Instance {
         }
     }
 
-    pub(crate) fn category_on(&self, category: Category) -> bool {
+    fn category_on(&self, category: Category) -> bool {
         self.logging_on && self.categories[category as usize]
     }
 
