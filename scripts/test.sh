@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Runs every test: formatting and lints, the Rust model and C-API tests, the
-# C-API lifecycle under valgrind, the fmpy tests against the packed FMU, and
+# Runs every test: formatting and lints, the Rust model and C-API tests (FMI 2.0
+# and 3.0), the C-API lifecycle under valgrind, the fmpy tests against both
+# packed FMUs (dist/ShellConveyor.fmu, dist/ShellConveyor-fmi3.fmu), and
 # the same FMU run by two independent importers (fmi-sim, fmi-rs).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -15,7 +16,7 @@ echo "== Rust tests (model, solver, C API)"
 cargo build --release --locked -p shell_conveyor
 cargo test --release --locked
 
-echo "== C API under valgrind (one lifecycle per model, saved states, leaks; Model Exchange bad calls)"
+echo "== C API under valgrind (one lifecycle per model, saved states, leaks; Model Exchange bad calls; FMI 3.0 early return)"
 test_binary() {
   cargo test --release --locked --test "$1" --no-run --message-format=json 2>/dev/null |
     .venv/bin/python -c 'import json, sys
@@ -30,10 +31,13 @@ memcheck() {
 }
 memcheck c_api full_lifecycle_of_both_models
 memcheck model_exchange model_exchange_bad_calls_answer_error_with_a_reason
+memcheck fmi3 early_return_stops_at_every_event_and_event_mode_takes_the_valve_command
+memcheck fmi3 states_round_trip_and_fmi2_states_are_refused
 
 echo "== FMU package and fmpy tests"
 bash scripts/build_fmu.sh
 .venv/bin/fmpy validate dist/ShellConveyor.fmu
+.venv/bin/fmpy validate dist/ShellConveyor-fmi3.fmu
 .venv/bin/python -m pytest tests/python -q --ignore=tests/python/test_importers.py
 
 echo "== Second importers: fmi-sim and fmi-rs against fmpy"

@@ -1,5 +1,6 @@
 //! The C border: every `fmi2*` function of the FMI 2.0 common,
-//! co-simulation and (in [`model_exchange`]) model-exchange API. Each export checks its pointers and lengths before it
+//! co-simulation and (in [`model_exchange`]) model-exchange API, and (in
+//! [`fmi3`]) every `fmi3*` function of FMI 3.0. Each export checks its pointers and lengths before it
 //! touches them, runs its body under `catch_unwind` (a panic answers
 //! `fmi2Fatal`, it never unwinds into the importer) and hands over to the
 //! safe [`Instance`].
@@ -21,6 +22,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use fmi_sys::fmi2::*;
 
+mod fmi3;
 mod model_exchange;
 
 use crate::instance::{Call, CallResult, Instance, Interface, Log, Snapshot, Status};
@@ -31,11 +33,15 @@ use crate::variables::{GUID, LOG_CATEGORIES};
 const INSTANCE_TAG: u64 = 0x5348_454c_4c43_4f4e; // "SHELLCON"
 const STATE_TAG: u64 = 0x5343_4f4e_5354_4154; // "SCONSTAT"
 
+/// `repr(C)` with the tag first: the FMI 3.0 exports read the tag of
+/// whatever instance pointer they get, also one of these.
+#[repr(C)]
 struct Component {
     tag: u64,
     instance: Instance,
 }
 
+#[repr(C)]
 struct StateBox {
     tag: u64,
     snapshot: Snapshot,
@@ -125,9 +131,14 @@ unsafe fn component<'a>(c: fmi2Component) -> Option<&'a mut Component> {
     }
     // SAFETY: non-NULL and aligned; by the FMI contract it came from
     // fmi2Instantiate (a leaked Box<Component>) and is used by one thread at
-    // a time. The tag check refuses freed or foreign blocks we can detect.
-    let component = unsafe { &mut *component };
-    (component.tag == INSTANCE_TAG).then_some(component)
+    // a time. The tag is read on its own first, so freed or foreign blocks we
+    // can detect (an FMI 3.0 instance too) are refused before any reference.
+    let tag = unsafe { component.cast::<u64>().read() };
+    if tag != INSTANCE_TAG {
+        return None;
+    }
+    // SAFETY: the tag says it is a live FMI 2.0 component.
+    Some(unsafe { &mut *component })
 }
 
 /// Borrows `n` elements at `pointer`; `None` if it is NULL while n > 0 or the
@@ -666,6 +677,30 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
 }
 
 // ---------------------------------------------------------------------------
+// Output derivatives of co-simulation (order 1)
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    order: *const fmi2Integer,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    // SAFETY: see the module's safety contract; every array is checked by
+    // `slice` or `slice_mut` before use.
+    unsafe {
+        with_instance(c, "fmi2GetRealOutputDerivatives", |instance| {
+            let call = Call::GetRealOutputDerivatives;
+            let Some(vrs) = slice(vr, nvr) else { return null_argument(instance, call, "vr", nvr) };
+            let Some(orders) = slice(order, nvr) else { return null_argument(instance, call, "order", nvr) };
+            let Some(values) = slice_mut(value, nvr) else { return null_argument(instance, call, "value", nvr) };
+            status_of(instance.output_derivatives(vrs, orders, values))
+        })
+    }
+}
+
+// ---------------------------------------------------------------------------
 // Not supported: present, and answering fmi2Error with a reason
 
 #[no_mangle]
@@ -678,20 +713,6 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
 ) -> fmi2Status {
     // SAFETY: see the module's safety contract; no array is touched.
     unsafe { with_instance(c, "fmi2SetRealInputDerivatives", |i| to_fmi(i.unsupported(Call::SetRealInputDerivatives))) }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
-    c: fmi2Component,
-    _vr: *const fmi2ValueReference,
-    _nvr: usize,
-    _order: *const fmi2Integer,
-    _value: *mut fmi2Real,
-) -> fmi2Status {
-    // SAFETY: see the module's safety contract; no array is touched.
-    unsafe {
-        with_instance(c, "fmi2GetRealOutputDerivatives", |i| to_fmi(i.unsupported(Call::GetRealOutputDerivatives)))
-    }
 }
 
 #[no_mangle]
@@ -713,7 +734,7 @@ pub unsafe extern "C" fn fmi2DoStep(
     // SAFETY: see the module's safety contract.
     unsafe {
         with_instance(c, "fmi2DoStep", |instance| {
-            status_of(instance.do_step(current_communication_point, communication_step_size))
+            status_of(instance.do_step(current_communication_point, communication_step_size, false))
         })
     }
 }

@@ -1,13 +1,14 @@
-//! FMI 2.0 FMU (Co-Simulation and Model Exchange) of the hydraulic drive of a
-//! shell conveyor with a Maltese cross (Geneva drive).
+//! FMI 2.0 and FMI 3.0 FMU (Co-Simulation and Model Exchange) of the
+//! hydraulic drive of a shell conveyor with a Maltese cross (Geneva drive).
 //!
 //! Layers, from the C border inwards: [`ffi`] (the only module with
-//! `unsafe`: every `fmi2*` export, pointer checks, panic boundary),
-//! [`instance`] (FMI state machines, getters and setters, doStep, the Model
-//! Exchange calls, logging), [`state`] (serialized states), [`simulation`]
-//! (runs the model with the integrator, events; what Co-Simulation uses),
-//! [`hybrid`] (the model as a hybrid ODE; what Model Exchange uses),
-//! [`solver`] (RODAS4, DOPRI5) and [`model`] (the physics).
+//! `unsafe`: every `fmi2*` and `fmi3*` export, pointer checks, panic
+//! boundary), [`fmi3`] (the FMI 3.0 state machine in front of the shared
+//! instance), [`instance`] (the FMI 2.0 state machines, getters and setters,
+//! doStep, the Model Exchange calls, logging), [`state`] (serialized states),
+//! [`simulation`] (runs the model with the integrator, events; what
+//! Co-Simulation uses), [`hybrid`] (the model as a hybrid ODE; what Model
+//! Exchange uses), [`solver`] (RODAS4, DOPRI5) and [`model`] (the physics).
 //! The physics and the solver know nothing about FMI.
 
 #![deny(unsafe_code)]
@@ -15,6 +16,7 @@
 pub mod codec;
 #[allow(unsafe_code)]
 pub mod ffi;
+pub mod fmi3;
 pub mod hybrid;
 pub mod instance;
 pub mod model;
