@@ -229,6 +229,13 @@ impl Simulation {
         each_variant!(&self.variant, run => run.outputs(t))
     }
 
+    /// The continuous state at the communication time, in the model's order
+    /// (`y` has the model's length: 4 for the rigid drive, 6 for the flexible one).
+    pub fn continuous_state(&self, y: &mut [f64]) {
+        let t = self.t;
+        each_variant!(&self.variant, run => y.copy_from_slice(run.state_at(t).1.as_slice()))
+    }
+
     pub fn stats(&self) -> Stats {
         each_variant!(&self.variant, run => run.solver.stats())
     }
