@@ -1,13 +1,30 @@
 #!/usr/bin/env bash
-# Benchmark through the C API (in-process) and through fmpy; prints Markdown.
+# Benchmark through the C API (in-process) and through fmpy, and the
+# work-precision comparison with SUNDIALS CVODE (diagrams into out/); prints
+# Markdown.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh >&2
+# CVODE is built from the sources bundled with sundials-sys: it needs cmake.
+if ! command -v cmake >/dev/null; then
+  sudo_cmd=""
+  [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"
+  echo "bench: installing cmake with apt" >&2
+  $sudo_cmd apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq cmake >/dev/null
+fi
 cargo build --release --locked -q -p shell_conveyor
 bash scripts/build_fmu.sh >&2
 echo "Machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')"
 echo
 cargo bench --locked -q --bench doStep 2>/dev/null
+echo
+echo "## Work-precision against CVODE (SUNDIALS 7.1.1, static, optimised)"
+echo
+mkdir -p out
+cargo build --release --locked -q -p cvode-bench
+target/release/cvode-bench out/work_precision.csv
+.venv/bin/python scripts/plot_work_precision.py out/work_precision.csv out/work_precision.png >&2
 echo
 .venv/bin/python - <<'PY'
 import time

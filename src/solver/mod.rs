@@ -1,7 +1,9 @@
-//! Integrator for the drive: an embedded Rosenbrock method (RODAS4, order
-//! 4(3), L-stable) with an analytic Jacobian, step-size control, dense output
-//! and location of state events. Its whole state is a small `Copy` value, so
-//! saving and restoring it is exact. Nothing here knows about the model.
+//! Integrators for the drive: an embedded Rosenbrock method (Rodas4P2, order
+//! 4(3), L-stable, of the RODAS4 family) with an analytic Jacobian, and an
+//! explicit Dormand–Prince 5(4) for the non-stiff rigid model; both with
+//! step-size control, dense output and location of state events. Their whole
+//! state is a small `Copy` value, so saving and restoring it is exact.
+//! Nothing here knows about the model.
 
 mod dopri5;
 mod lu;
