@@ -29,7 +29,7 @@ use sundials_sys::*;
 const T_END: f64 = 4.0;
 const H_OUT: f64 = 1e-3;
 const POINTS: usize = 4001;
-const REPEATS: usize = 9;
+const REPEATS: usize = 21;
 const REFERENCE_TOLERANCE: f64 = 1e-10;
 /// Error levels at which the configurations are compared.
 const LEVELS: [f64; 4] = [1e-5, 1e-6, 1e-7, 1e-8];
