@@ -26,7 +26,9 @@ for column, model in enumerate(models):
                 continue
             points = sorted(points, key=lambda r: float(r["tolerance"]), reverse=True)
             errors = [float(p["error"]) for p in points]
-            values = [max(float(p[key]), 0.5) for p in points]
+            values = [float(p[key]) for p in points]
+            if not any(values):
+                continue  # no Jacobians: nothing to draw on a log axis
             style = "o-" if configuration.startswith("FMU") else "s--"
             ax.loglog(errors, values, style, label=configuration, markersize=4)
         ax.set_xlabel("error: max over p1, p2, ω1, x_conv of |y − y_ref| / range")

@@ -235,11 +235,12 @@ impl<const N: usize> Dopri5<N> {
     fn accept<S: OdeSystem<N>>(
         &mut self,
         system: &S,
-        attempt: Attempt<N>,
+        mut attempt: Attempt<N>,
         t_end: f64,
         k1: &SVector<f64, N>,
         nominal: &SVector<f64, N>,
     ) -> StepEnd {
+        super::flush_subnormals(&mut attempt.y);
         let (g0, g1) = (system.event_indicator(&self.y), system.event_indicator(&attempt.y));
         if g1 >= 0.0 {
             self.t = t_end;
@@ -253,7 +254,8 @@ impl<const N: usize> Dopri5<N> {
         self.stats.events += 1;
         let h_event = t_event - self.t;
         if h_event > super::min_step(self.t) {
-            let redone = self.attempt(system, k1, h_event, nominal);
+            let mut redone = self.attempt(system, k1, h_event, nominal);
+            super::flush_subnormals(&mut redone.y);
             self.y = redone.y;
             self.dense = Some(redone.dense);
         }

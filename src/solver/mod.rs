@@ -93,6 +93,20 @@ fn error_norm<const N: usize>(
     (sum / N as f64).sqrt()
 }
 
+/// Sets state components below the smallest normal number to zero. A state
+/// that decays towards rest (the motor speed after the pass, the shaft's
+/// twist) otherwise enters the subnormal range, where every arithmetic
+/// operation on it costs about a hundred times as much: runs that did were
+/// 4-7x slower. The change is below 2.3e-308, and applied to every step, so
+/// results stay independent of the communication step.
+fn flush_subnormals<const N: usize>(y: &mut SVector<f64, N>) {
+    for v in y.iter_mut() {
+        if v.abs() < f64::MIN_POSITIVE {
+            *v = 0.0;
+        }
+    }
+}
+
 /// Why the integrator could not go on.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum SolverError {

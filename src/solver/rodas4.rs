@@ -277,11 +277,12 @@ impl<const N: usize> Rodas4<N> {
     fn accept<S: OdeSystem<N>>(
         &mut self,
         system: &S,
-        attempt: Attempt<N>,
+        mut attempt: Attempt<N>,
         t_end: f64,
         linearization: &Linearization<N>,
         nominal: &SVector<f64, N>,
     ) -> Result<StepEnd, SolverError> {
+        super::flush_subnormals(&mut attempt.y);
         if system.event_indicator(&attempt.y) >= 0.0 {
             self.t = t_end;
             self.y = attempt.y;
@@ -296,7 +297,8 @@ impl<const N: usize> Rodas4<N> {
         self.stats.events += 1;
         let h_event = t_event - self.t;
         if h_event > super::min_step(self.t) {
-            let redone = self.attempt(system, linearization, h_event, nominal)?;
+            let mut redone = self.attempt(system, linearization, h_event, nominal)?;
+            super::flush_subnormals(&mut redone.y);
             self.y = redone.y;
             self.dense = Some(redone.dense);
         }
@@ -319,7 +321,11 @@ impl<const N: usize> Rodas4<N> {
         }
         let lu = Lu::new(matrix).ok_or(SolverError::SingularMatrix { t })?;
         self.stats.lu_factorizations += 1;
-        let solve = |rhs: SVector<f64, N>| -> Result<SVector<f64, N>, SolverError> { Ok(lu.solve(rhs)) };
+        let solve = |rhs: SVector<f64, N>| -> Result<SVector<f64, N>, SolverError> {
+            let mut k = lu.solve(rhs);
+            super::flush_subnormals(&mut k);
+            Ok(k)
+        };
         let mut rhs = |t: f64, y: &SVector<f64, N>| {
             self.stats.rhs_evaluations += 1;
             system.rhs(t, y)

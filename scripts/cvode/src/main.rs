@@ -372,36 +372,36 @@ fn sweep<M: Model<N>, const N: usize>(
     let mut trajectory: Trajectory<N> = vec![SVector::zeros(); POINTS];
     engine_run(plant, REFERENCE_TOLERANCE, &mut trajectory);
     let reference = signals::<M, N>(&plant, &trajectory);
+    // The whole sweep is repeated, every configuration and tolerance once per
+    // repetition, so that a burst of load on the shared machine spreads over
+    // all points instead of spoiling one.
+    let runs: Vec<(Config, f64)> = tolerances
+        .iter()
+        .flat_map(|&t| configs.iter().map(move |&c| (c, t)))
+        .filter(|&(c, t)| !(c == Config::Engine && t < 2.0 * REFERENCE_TOLERANCE)) // the reference itself
+        .collect();
+    let mut times = vec![Vec::new(); runs.len()];
+    let mut results = vec![(Work::default(), 0.0); runs.len()];
+    for repetition in 0..REPEATS {
+        for (r, &(config, tolerance)) in runs.iter().enumerate() {
+            let (work, seconds) = if config == Config::Engine {
+                let start = Instant::now();
+                let work = engine_run(plant, tolerance, &mut trajectory);
+                (work, start.elapsed().as_secs_f64())
+            } else {
+                cvode_run::<M, N>(context, config, plant, tolerance, &mut trajectory)
+            };
+            black_box(&trajectory);
+            times[r].push(seconds);
+            if repetition == 0 {
+                results[r] = (work, error(&reference, &signals::<M, N>(&plant, &trajectory)));
+            }
+        }
+    }
     let mut points = Vec::new();
-    for &tolerance in tolerances {
-        // The configurations alternate within each repetition, so that they
-        // see the same machine load.
-        let mut times = vec![Vec::new(); configs.len()];
-        let mut results = vec![(Work::default(), 0.0); configs.len()];
-        for _ in 0..REPEATS {
-            for (c, &config) in configs.iter().enumerate() {
-                if config == Config::Engine && tolerance < 2.0 * REFERENCE_TOLERANCE {
-                    continue; // the reference itself
-                }
-                let (work, seconds) = if config == Config::Engine {
-                    let start = Instant::now();
-                    let work = engine_run(plant, tolerance, &mut trajectory);
-                    (work, start.elapsed().as_secs_f64())
-                } else {
-                    cvode_run::<M, N>(context, config, plant, tolerance, &mut trajectory)
-                };
-                black_box(&trajectory);
-                times[c].push(seconds);
-                results[c] = (work, error(&reference, &signals::<M, N>(&plant, &trajectory)));
-            }
-        }
-        for (c, &config) in configs.iter().enumerate() {
-            if times[c].is_empty() {
-                continue;
-            }
-            let (work, error) = results[c];
-            points.push(Point { config, tolerance, milliseconds: median(times[c].clone()) * 1e3, error, work });
-        }
+    for (r, &(config, tolerance)) in runs.iter().enumerate() {
+        let (work, error) = results[r];
+        points.push(Point { config, tolerance, milliseconds: median(times[r].clone()) * 1e3, error, work });
     }
     points
 }
@@ -442,7 +442,7 @@ fn report(model: &str, points: &[Point], configs: &[Config], csv: &mut impl Writ
         );
         writeln!(
             csv,
-            "{model},{},{:e},{:e},{:e},{},{},{},{}",
+            "{model},\"{}\",{:e},{:e},{:e},{},{},{},{}",
             p.config.name(),
             p.tolerance,
             p.milliseconds,
