@@ -1,7 +1,9 @@
-//! Integrator for the drive: an embedded Rosenbrock method (RODAS4, order
-//! 4(3), L-stable) with an analytic Jacobian, step-size control, dense output
-//! and location of state events. Its whole state is a small `Copy` value, so
-//! saving and restoring it is exact. Nothing here knows about the model.
+//! Integrators for the drive: an embedded Rosenbrock method (Rodas4P2, order
+//! 4(3), L-stable, of the RODAS4 family) with an analytic Jacobian, and an
+//! explicit Dormand–Prince 5(4) for the non-stiff rigid model; both with
+//! step-size control, dense output and location of state events. Their whole
+//! state is a small `Copy` value, so saving and restoring it is exact.
+//! Nothing here knows about the model.
 
 mod dopri5;
 mod lu;
@@ -89,6 +91,20 @@ fn error_norm<const N: usize>(
     }
     let sum: f64 = (0..N).map(|i| (error[i] / (rtol * (nominal[i] + y0[i].abs().max(y1[i].abs())))).powi(2)).sum();
     (sum / N as f64).sqrt()
+}
+
+/// Sets state components below the smallest normal number to zero. A state
+/// that decays towards rest (the motor speed after the pass, the shaft's
+/// twist) otherwise enters the subnormal range, where every arithmetic
+/// operation on it costs about a hundred times as much: runs that did were
+/// 4-7x slower. The change is below 2.3e-308, and applied to every step, so
+/// results stay independent of the communication step.
+fn flush_subnormals<const N: usize>(y: &mut SVector<f64, N>) {
+    for v in y.iter_mut() {
+        if v.abs() < f64::MIN_POSITIVE {
+            *v = 0.0;
+        }
+    }
 }
 
 /// Why the integrator could not go on.
