@@ -86,16 +86,16 @@ impl Phase {
     }
 }
 
-const INSTANTIATED: Phases = Phase::Instantiated.bit();
-const INITIALIZATION: Phases = Phase::InitializationMode.bit();
-const STEP_COMPLETE: Phases = Phase::StepComplete.bit();
-const STEP_FAILED: Phases = Phase::StepFailed.bit();
-const TERMINATED: Phases = Phase::Terminated.bit();
-const ERROR: Phases = Phase::Error.bit();
-const EVENT: Phases = Phase::EventMode.bit();
-const CONTINUOUS: Phases = Phase::ContinuousTimeMode.bit();
+pub(crate) const INSTANTIATED: Phases = Phase::Instantiated.bit();
+pub(crate) const INITIALIZATION: Phases = Phase::InitializationMode.bit();
+pub(crate) const STEP_COMPLETE: Phases = Phase::StepComplete.bit();
+pub(crate) const STEP_FAILED: Phases = Phase::StepFailed.bit();
+pub(crate) const TERMINATED: Phases = Phase::Terminated.bit();
+pub(crate) const ERROR: Phases = Phase::Error.bit();
+pub(crate) const EVENT: Phases = Phase::EventMode.bit();
+pub(crate) const CONTINUOUS: Phases = Phase::ContinuousTimeMode.bit();
 /// Every phase but Fatal.
-const ALIVE: Phases =
+pub(crate) const ALIVE: Phases =
     INSTANTIATED | INITIALIZATION | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR | EVENT | CONTINUOUS;
 const READABLE: Phases = INITIALIZATION | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
 const STATUS_QUERY: Phases = STEP_COMPLETE | STEP_FAILED | TERMINATED;

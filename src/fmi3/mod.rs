@@ -10,17 +10,11 @@ use crate::hybrid::{NX, NZ};
 use crate::instance::model_exchange::EventInfo;
 use crate::instance::{Call, CallResult, Instance, Interface, Log, Phase, Phases, Snapshot, Standard, Status};
 
-const INSTANTIATED: Phases = Phase::Instantiated.bit();
-const INITIALIZATION: Phases = Phase::InitializationMode.bit();
-/// Step Mode; after a discarded step (STEP_FAILED) only reading, saved
-/// states and terminating are allowed.
-const STEP: Phases = Phase::StepComplete.bit();
-const STEP_FAILED: Phases = Phase::StepFailed.bit();
-const EVENT: Phases = Phase::EventMode.bit();
-const CONTINUOUS: Phases = Phase::ContinuousTimeMode.bit();
-const TERMINATED: Phases = Phase::Terminated.bit();
-const ERROR: Phases = Phase::Error.bit();
-const ALIVE: Phases = INSTANTIATED | INITIALIZATION | STEP | STEP_FAILED | EVENT | CONTINUOUS | TERMINATED | ERROR;
+// Step Mode is the instance's StepComplete phase; after a discarded step
+// (STEP_FAILED) only reading, saved states and terminating are allowed.
+use crate::instance::{
+    ALIVE, CONTINUOUS, ERROR, EVENT, INITIALIZATION, INSTANTIATED, STEP_COMPLETE as STEP, STEP_FAILED, TERMINATED,
+};
 
 /// An FMI 3.0 function: one the standards share (named by the instance's
 /// [`Call`]) or one only FMI 3.0 has.
