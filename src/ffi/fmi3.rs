@@ -358,19 +358,21 @@ pub unsafe extern "C" fn fmi3UpdateDiscreteStates(
 // ---------------------------------------------------------------------------
 // Getters and setters
 
-/// A getter of a type the FMU has: checks the arrays, hands over to the instance.
-macro_rules! getter {
-    ($export:ident, $type:ty, $call:expr, $method:ident) => {
+/// A getter or setter of a type the FMU has: checks the arrays, hands over
+/// to the instance; `$answer` turns the instance's answer into a status
+/// (only a Float64 setter can warn: a clamped valve command).
+macro_rules! accessor {
+    ($export:ident, $values:ty, $slice:ident, $call:expr, $method:ident, $answer:expr) => {
         #[no_mangle]
         pub unsafe extern "C" fn $export(
             c: fmi3Instance,
             vrs: *const fmi3ValueReference,
             n_vr: usize,
-            values: *mut $type,
+            values: $values,
             n_values: usize,
         ) -> fmi3Status {
             // SAFETY: see the parent module's safety contract; both arrays
-            // are checked by `slice` and `slice_mut`.
+            // are checked by `slice` or `slice_mut`.
             unsafe {
                 with_instance(c, stringify!($export), |instance| {
                     let name = stringify!($export);
@@ -383,55 +385,12 @@ macro_rules! getter {
                     let Some(vrs) = slice(vrs, n_vr) else {
                         return null_argument(instance, name, "valueReferences", n_vr);
                     };
-                    let Some(values) = slice_mut(values, n_values) else {
-                        return null_argument(instance, name, "values", n_values);
-                    };
-                    match instance.core($call) {
-                        Ok(core) => status_of(core.$method(vrs, values)),
-                        Err(status) => to_fmi(status),
-                    }
-                })
-            }
-        }
-    };
-}
-
-getter!(fmi3GetFloat64, fmi3Float64, Call::GetReal, get_real);
-getter!(fmi3GetInt32, fmi3Int32, Call::GetInteger, get_integer);
-getter!(fmi3GetBoolean, fmi3Boolean, Call::GetBoolean, get_boolean);
-
-/// A setter of a type the FMU has; `$status` turns the instance's answer
-/// into a status (only Float64 can warn: a clamped valve command).
-macro_rules! setter {
-    ($export:ident, $type:ty, $call:expr, $method:ident, $status:expr) => {
-        #[no_mangle]
-        pub unsafe extern "C" fn $export(
-            c: fmi3Instance,
-            vrs: *const fmi3ValueReference,
-            n_vr: usize,
-            values: *const $type,
-            n_values: usize,
-        ) -> fmi3Status {
-            // SAFETY: see the parent module's safety contract; both arrays
-            // are checked by `slice`.
-            unsafe {
-                with_instance(c, stringify!($export), |instance| {
-                    let name = stringify!($export);
-                    if let Err(status) = instance.check(Function::Shared($call)) {
-                        return to_fmi(status);
-                    }
-                    if let Err(status) = instance.check_values(name, n_vr, n_values) {
-                        return to_fmi(status);
-                    }
-                    let Some(vrs) = slice(vrs, n_vr) else {
-                        return null_argument(instance, name, "valueReferences", n_vr);
-                    };
-                    let Some(values) = slice(values, n_values) else {
+                    let Some(values) = $slice(values, n_values) else {
                         return null_argument(instance, name, "values", n_values);
                     };
                     match instance.core($call) {
                         Ok(core) => match core.$method(vrs, values) {
-                            Ok(answer) => to_fmi($status(answer)),
+                            Ok(answer) => to_fmi($answer(answer)),
                             Err(status) => to_fmi(status),
                         },
                         Err(status) => to_fmi(status),
@@ -442,9 +401,12 @@ macro_rules! setter {
     };
 }
 
-setter!(fmi3SetFloat64, fmi3Float64, Call::SetReal, set_real, |status: Status| status);
-setter!(fmi3SetInt32, fmi3Int32, Call::SetInteger, set_integer, |()| Status::Ok);
-setter!(fmi3SetBoolean, fmi3Boolean, Call::SetBoolean, set_boolean, |()| Status::Ok);
+accessor!(fmi3GetFloat64, *mut fmi3Float64, slice_mut, Call::GetReal, get_real, |()| Status::Ok);
+accessor!(fmi3GetInt32, *mut fmi3Int32, slice_mut, Call::GetInteger, get_integer, |()| Status::Ok);
+accessor!(fmi3GetBoolean, *mut fmi3Boolean, slice_mut, Call::GetBoolean, get_boolean, |()| Status::Ok);
+accessor!(fmi3SetFloat64, *const fmi3Float64, slice, Call::SetReal, set_real, |status: Status| status);
+accessor!(fmi3SetInt32, *const fmi3Int32, slice, Call::SetInteger, set_integer, |()| Status::Ok);
+accessor!(fmi3SetBoolean, *const fmi3Boolean, slice, Call::SetBoolean, set_boolean, |()| Status::Ok);
 
 /// Getters and setters of types the FMU has no variables of: fine for no
 /// variables, an error naming the first value reference otherwise.
