@@ -37,7 +37,7 @@ pub fn cavitation_inflow(p: f64, g: f64) -> (f64, f64) {
 
 /// Supply pressure pG(t) and its time derivative (eq. 18).
 pub fn supply_pressure(params: &Params, t: f64) -> (f64, f64) {
-    let (sin, cos) = (params.pg_omega * t).sin_cos();
+    let (sin, cos) = libm::sincos(params.pg_omega * t);
     (params.pg_mean + params.pg_amp * sin, params.pg_amp * params.pg_omega * cos)
 }
 

@@ -114,7 +114,7 @@ impl Cross {
         }
         let mu = self.mu;
         let local = self.theta(phi1) - zone.div_euclid(2) as f64 * self.roller_pitch;
-        let (sin, cos) = local.sin_cos();
+        let (sin, cos) = libm::sincos(local);
         let denominator = mu * mu - 2.0 * mu * cos + 1.0;
         let inverse = 1.0 / denominator;
         let scale = mu * (1.0 - mu * mu) * inverse * inverse;
@@ -132,8 +132,8 @@ impl Cross {
         let alpha = theta - nearest * self.roller_pitch;
         let k = zone.div_euclid(2) as f64;
         let beta = if Self::is_engaged(zone) {
-            let (sin, cos) = (theta - k * self.roller_pitch).sin_cos();
-            k * self.slot_pitch + sin.atan2(self.mu - cos)
+            let (sin, cos) = libm::sincos(theta - k * self.roller_pitch);
+            k * self.slot_pitch + libm::atan2(sin, self.mu - cos)
         } else {
             k * self.slot_pitch + self.slot_pitch / 2.0
         };

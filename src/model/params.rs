@@ -51,7 +51,7 @@ pub struct Params {
 impl Params {
     /// mu = a/r for shock-free entry of the roller.
     pub fn mu(&self) -> f64 {
-        1.0 / (PI / f64::from(self.n_slots)).sin()
+        1.0 / libm::sin(PI / f64::from(self.n_slots))
     }
     /// Conveyor metres per motor radian at i3 = 1.
     pub fn i_const(&self) -> f64 {

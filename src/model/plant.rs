@@ -123,7 +123,7 @@ impl Plant {
     /// Regularised sign of the conveyor velocity, tanh(v/v_eps), and its
     /// derivative: friction opposes motion but never drives the conveyor.
     pub fn friction_sign(&self, v: f64) -> (f64, f64) {
-        let sign = (v / self.params.v_eps).tanh();
+        let sign = libm::tanh(v / self.params.v_eps);
         (sign, (1.0 - sign * sign) / self.params.v_eps)
     }
 

@@ -154,9 +154,10 @@ impl<const N: usize> Integrator<N> for Dopri5<N> {
             let (h, lands) = super::plan_step(self.t, t_limit, self.h_next, MAX_STEP)?;
             let attempt = self.attempt(system, &k1, h, &nominal);
             let err = attempt.err;
-            let growth = err.powf(EXPONENT);
+            let growth = libm::pow(err, EXPONENT);
             if err <= 1.0 {
-                let factor = (growth / self.err_previous.powf(BETA) / SAFETY).clamp(1.0 / MAX_FACTOR, 1.0 / MIN_FACTOR);
+                let factor =
+                    (growth / libm::pow(self.err_previous, BETA) / SAFETY).clamp(1.0 / MAX_FACTOR, 1.0 / MIN_FACTOR);
                 let mut h_new = h / factor;
                 if rejected {
                     h_new = h_new.min(h);
