@@ -859,6 +859,16 @@ const _: [(); 0] = {
     []
 };
 
+/// Test builds only (feature `panic-probe`): panics inside the panic
+/// boundary, so that a host can check on each platform that the panic is
+/// caught (`fmi2Fatal`) and never unwinds into it.
+#[cfg(feature = "panic-probe")]
+#[no_mangle]
+pub unsafe extern "C" fn shellConveyorTestPanic(c: fmi2Component) -> fmi2Status {
+    // SAFETY: `with_instance` checks the pointer before it touches it.
+    unsafe { with_instance(c, "shellConveyorTestPanic", |_| panic!("deliberate panic of the test build")) }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
