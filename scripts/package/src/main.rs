@@ -1,6 +1,13 @@
-//! Packs the FMU: `fmu-package LIBRARY MODEL_DIR OUTPUT` zips
-//! MODEL_DIR/modelDescription.xml, MODEL_DIR/documentation/ and LIBRARY (as
-//! binaries/linux64/<modelIdentifier>.so) into OUTPUT.
+//! Packs the FMU: `fmu-package MODEL_DIR OUTPUT PLATFORM=LIBRARY...` zips
+//! MODEL_DIR/modelDescription.xml, MODEL_DIR/documentation/ and each LIBRARY
+//! as binaries/<folder>/<modelIdentifier>.<extension> into OUTPUT. PLATFORM
+//! is an FMI 3.0 platform tuple (`x86_64-linux`, `x86_64-windows`,
+//! `aarch64-linux`, ...); the folder is the one the FMU's FMI version names
+//! for it (FMI 2.0: `linux64`, `win64`, ...). A platform FMI 2.0 names no
+//! folder for is left out of an FMI 2.0 FMU, with a note.
+//!
+//! The older form `fmu-package LIBRARY MODEL_DIR OUTPUT` packs LIBRARY as
+//! the x86_64-linux binary.
 
 use std::fs;
 use std::io::Write;
@@ -16,6 +23,43 @@ fn model_identifier(xml: &str) -> Option<&str> {
     let start = element.find("modelIdentifier=\"")? + "modelIdentifier=\"".len();
     let length = element[start..].find('"')?;
     Some(&element[start..start + length])
+}
+
+/// A platform the packer knows: its FMI 3.0 tuple, its FMI 2.0 folder (if
+/// FMI 2.0 names one) and the extension of its shared libraries. To add a
+/// platform, add a row.
+struct Platform {
+    fmi3: &'static str,
+    fmi2: Option<&'static str>,
+    extension: &'static str,
+}
+
+const PLATFORMS: &[Platform] = &[
+    Platform { fmi3: "x86_64-linux", fmi2: Some("linux64"), extension: "so" },
+    Platform { fmi3: "x86-linux", fmi2: Some("linux32"), extension: "so" },
+    Platform { fmi3: "x86_64-windows", fmi2: Some("win64"), extension: "dll" },
+    Platform { fmi3: "x86-windows", fmi2: Some("win32"), extension: "dll" },
+    Platform { fmi3: "x86_64-darwin", fmi2: Some("darwin64"), extension: "dylib" },
+    // FMI 2.0 defines no folder for these; FMI 3.0 does.
+    Platform { fmi3: "aarch64-linux", fmi2: None, extension: "so" },
+    Platform { fmi3: "aarch64-darwin", fmi2: None, extension: "dylib" },
+];
+
+/// The fmiVersion attribute of the root element.
+fn fmi_version(xml: &str) -> Option<&str> {
+    let start = xml.find("fmiVersion=\"")? + "fmiVersion=\"".len();
+    let length = xml[start..].find('"')?;
+    Some(&xml[start..start + length])
+}
+
+/// The binaries/ folder of `platform` in an FMU of `version`, `None` if that
+/// version names none.
+fn folder(platform: &Platform, version: &str) -> Option<&'static str> {
+    if version.starts_with("2.") {
+        platform.fmi2
+    } else {
+        Some(platform.fmi3)
+    }
 }
 
 fn files_below(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
@@ -34,11 +78,27 @@ fn files_below(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
     Ok(files)
 }
 
-fn package(library: &Path, model_dir: &Path, output: &Path) -> Result<(), String> {
+fn package(libraries: &[(String, PathBuf)], model_dir: &Path, output: &Path) -> Result<(), String> {
     let description_path = model_dir.join("modelDescription.xml");
     let xml = fs::read_to_string(&description_path).map_err(|e| format!("{}: {e}", description_path.display()))?;
     let identifier = model_identifier(&xml).ok_or("no CoSimulation modelIdentifier in the model description")?;
-    let binary = fs::read(library).map_err(|e| format!("{}: {e}", library.display()))?;
+    let version = fmi_version(&xml).ok_or("no fmiVersion in the model description")?;
+    let mut binaries = Vec::new();
+    for (tuple, library) in libraries {
+        let platform = PLATFORMS
+            .iter()
+            .find(|p| p.fmi3 == tuple)
+            .ok_or_else(|| format!("unknown platform {tuple}; known: {}", known_platforms()))?;
+        let Some(folder) = folder(platform, version) else {
+            println!("note: FMI {version} names no binaries folder for {tuple}; left out of {}", output.display());
+            continue;
+        };
+        let binary = fs::read(library).map_err(|e| format!("{}: {e}", library.display()))?;
+        binaries.push((format!("binaries/{folder}/{identifier}.{}", platform.extension), binary));
+    }
+    if binaries.is_empty() {
+        return Err("no binary for any platform".into());
+    }
     if let Some(parent) = output.parent() {
         fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
     }
@@ -50,7 +110,9 @@ fn package(library: &Path, model_dir: &Path, output: &Path) -> Result<(), String
         zip.write_all(bytes).map_err(|e| e.to_string())
     };
     add("modelDescription.xml", xml.as_bytes())?;
-    add(&format!("binaries/linux64/{identifier}.so"), &binary)?;
+    for (name, binary) in &binaries {
+        add(name, binary)?;
+    }
     let documentation = model_dir.join("documentation");
     for path in files_below(&documentation).map_err(|e| e.to_string())? {
         let relative = path.strip_prefix(&documentation).expect("below the folder");
@@ -61,15 +123,33 @@ fn package(library: &Path, model_dir: &Path, output: &Path) -> Result<(), String
     Ok(())
 }
 
-fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().collect();
-    if args.len() != 4 {
-        eprintln!("usage: fmu-package LIBRARY MODEL_DIR OUTPUT");
-        return ExitCode::from(2);
+fn known_platforms() -> String {
+    PLATFORMS.iter().map(|p| p.fmi3).collect::<Vec<_>>().join(", ")
+}
+
+/// (model dir, output, [(platform, library)]) from either command-line form.
+fn parse(args: &[String]) -> Option<(PathBuf, PathBuf, Vec<(String, PathBuf)>)> {
+    if args.len() == 3 && !args[0].contains('=') {
+        let libraries = vec![("x86_64-linux".to_string(), PathBuf::from(&args[0]))];
+        return Some((PathBuf::from(&args[1]), PathBuf::from(&args[2]), libraries));
     }
-    match package(Path::new(&args[1]), Path::new(&args[2]), Path::new(&args[3])) {
+    let (model_dir, output) = (args.first()?, args.get(1)?);
+    let libraries = args[2..]
+        .iter()
+        .map(|arg| arg.split_once('=').map(|(platform, library)| (platform.to_string(), PathBuf::from(library))))
+        .collect::<Option<Vec<_>>>()?;
+    (!libraries.is_empty()).then(|| (PathBuf::from(model_dir), PathBuf::from(output), libraries))
+}
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let Some((model_dir, output, libraries)) = parse(&args) else {
+        eprintln!("usage: fmu-package MODEL_DIR OUTPUT PLATFORM=LIBRARY... (platforms: {})", known_platforms());
+        return ExitCode::from(2);
+    };
+    match package(&libraries, &model_dir, &output) {
         Ok(()) => {
-            println!("wrote {}", args[3]);
+            println!("wrote {}", output.display());
             ExitCode::SUCCESS
         }
         Err(message) => {
