@@ -1,8 +1,25 @@
 #!/usr/bin/env bash
-# Builds the release library and packs it into dist/ShellConveyor.fmu.
+# Builds the release library for Linux x86-64 and, unless --host-only or
+# SHELL_CONVEYOR_HOST_ONLY=1, for Windows x86-64 and Linux aarch64
+# (scripts/build_cross.sh), and packs dist/ShellConveyor.fmu (FMI 2.0:
+# binaries/linux64 and binaries/win64). Every binary is also kept in
+# dist/binaries/<FMI 3.0 platform>/, the aarch64 one for the FMI 3.0 FMU.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+for arg in "$@"; do
+  case $arg in
+    --host-only) export SHELL_CONVEYOR_HOST_ONLY=1 ;;
+    *) echo "usage: build_fmu.sh [--host-only]" >&2; exit 2 ;;
+  esac
+done
 bash scripts/setup.sh
 cargo build --release --locked -p shell_conveyor
-cargo run --release --locked -q -p fmu-package -- \
-  target/release/libshell_conveyor.so modelDescription dist/ShellConveyor.fmu
+mkdir -p dist/binaries/x86_64-linux
+cp target/release/libshell_conveyor.so dist/binaries/x86_64-linux/ShellConveyor.so
+binaries=(x86_64-linux=dist/binaries/x86_64-linux/ShellConveyor.so)
+if [ "${SHELL_CONVEYOR_HOST_ONLY:-0}" != 1 ]; then
+  bash scripts/build_cross.sh
+  binaries+=(x86_64-windows=dist/binaries/x86_64-windows/ShellConveyor.dll
+    aarch64-linux=dist/binaries/aarch64-linux/ShellConveyor.so)
+fi
+cargo run --release --locked -q -p fmu-package -- modelDescription dist/ShellConveyor.fmu "${binaries[@]}"

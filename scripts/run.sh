@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# The main job: builds the FMU and runs the paper's scenarios through fmpy,
-# writing CSV results and PNG plots into out/.
+# The main job: builds the FMU (Linux x86-64, Windows x86-64 and Linux
+# aarch64 binaries; --host-only or SHELL_CONVEYOR_HOST_ONLY=1 for Linux
+# x86-64 alone) and runs the paper's scenarios through fmpy, writing CSV
+# results and PNG plots into out/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/build_fmu.sh
+bash scripts/build_fmu.sh "$@"
 .venv/bin/python scripts/run_paper.py --fmu dist/ShellConveyor.fmu --out out

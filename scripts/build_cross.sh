@@ -1,0 +1,66 @@
+#!/usr/bin/env bash
+# Builds the FMU's binaries for the platforms other than the host:
+#   x86_64-windows  Rust target x86_64-pc-windows-gnu  -> dist/binaries/x86_64-windows/ShellConveyor.dll
+#   aarch64-linux   Rust target aarch64-unknown-linux-gnu -> dist/binaries/aarch64-linux/ShellConveyor.so
+# and, for the tests, the Windows DLL with the test export of the feature
+# panic-probe (target/cross/panic-probe/x86_64-windows/ShellConveyor.dll).
+#
+# Where the Rust toolchain on PATH has the target installed (rustup), it is
+# used as it is. Otherwise Debian's rustc-web builds std for the target from
+# rust-web-src (-Zbuild-std, allowed by RUSTC_BOOTSTRAP=1), with /usr/bin
+# first on PATH so that the rustup proxies do not take over. The cargo target
+# directory lives in ~/.cache/shell-conveyor/cross-target, so std and the
+# dependencies are built once per machine; the FMU's own crate is rebuilt
+# from this tree's sources by cargo as usual.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cache=${XDG_CACHE_HOME:-$HOME/.cache}/shell-conveyor
+export CARGO_TARGET_DIR=$cache/cross-target
+
+# platform (FMI 3.0 name), Rust target, file name of cargo's library, file name in the FMU
+targets=(
+  "x86_64-windows x86_64-pc-windows-gnu shell_conveyor.dll ShellConveyor.dll"
+  "aarch64-linux aarch64-unknown-linux-gnu libshell_conveyor.so ShellConveyor.so"
+)
+
+# The bindgen step of fmi-sys parses the FMI headers as the target would:
+# for mingw it needs gcc's own include directory (mm_malloc.h).
+BINDGEN_EXTRA_CLANG_ARGS_x86_64_pc_windows_gnu="-I$(x86_64-w64-mingw32-gcc -print-file-name=include)"
+export BINDGEN_EXTRA_CLANG_ARGS_x86_64_pc_windows_gnu
+
+has_rustup_target() {
+  command -v rustup >/dev/null && rustup target list --installed 2>/dev/null | grep -qx "$1"
+}
+
+build() { # build RUST_TARGET [cargo options...]
+  local target=$1
+  shift
+  local started=$SECONDS
+  if has_rustup_target "$target"; then
+    echo "build_cross: $target with the installed rustup target"
+    cargo build -j 2 --release --locked -p shell_conveyor --lib --target "$target" "$@"
+  else
+    [ -x /usr/bin/rustc ] && [ -d /usr/lib/rustlib/src/rust/library ] || {
+      echo "build_cross: no rustup target $target and no Debian rustc-web with rust-web-src" >&2
+      exit 1
+    }
+    echo "build_cross: $target with $(/usr/bin/rustc --version) and -Zbuild-std"
+    PATH="/usr/bin:$PATH" RUSTC=/usr/bin/rustc RUSTDOC=/usr/bin/rustdoc RUSTC_BOOTSTRAP=1 \
+      /usr/bin/cargo build -j 2 --release --locked -p shell_conveyor --lib --target "$target" \
+      -Zbuild-std=std,panic_unwind "$@"
+  fi
+  echo "build_cross: $target $* built in $((SECONDS - started)) s"
+}
+
+for row in "${targets[@]}"; do
+  read -r platform target built name <<<"$row"
+  build "$target"
+  mkdir -p "dist/binaries/$platform"
+  cp "$CARGO_TARGET_DIR/$target/release/$built" "dist/binaries/$platform/$name"
+done
+
+# The panic probe is only tested on Windows, where unwinding differs most.
+build x86_64-pc-windows-gnu --features panic-probe
+mkdir -p target/cross/panic-probe/x86_64-windows
+cp "$CARGO_TARGET_DIR/x86_64-pc-windows-gnu/release/shell_conveyor.dll" \
+  target/cross/panic-probe/x86_64-windows/ShellConveyor.dll
