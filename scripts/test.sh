@@ -1,9 +1,18 @@
 #!/usr/bin/env bash
 # Runs every test: formatting and lints, the Rust model and C-API tests, the
 # C-API lifecycle under valgrind, the fmpy tests against the packed FMU, and
-# the same FMU run by two independent importers (fmi-sim, fmi-rs).
+# the same FMU run by two independent importers (fmi-sim, fmi-rs), and the
+# Windows x86-64 and Linux aarch64 binaries under wine and qemu-user
+# (tests/python/test_cross_platform.py; skipped with --host-only or
+# SHELL_CONVEYOR_HOST_ONLY=1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+for arg in "$@"; do
+  case $arg in
+    --host-only) export SHELL_CONVEYOR_HOST_ONLY=1 ;;
+    *) echo "usage: test.sh [--host-only]" >&2; exit 2 ;;
+  esac
+done
 bash scripts/setup.sh
 
 echo "== cargo fmt, clippy"
@@ -25,7 +34,7 @@ for line in sys.stdin:
 valgrind -q --error-exitcode=1 --leak-check=full --show-possibly-lost=no --errors-for-leak-kinds=definite,indirect \
   "$test_binary" --exact full_lifecycle_of_both_models --test-threads 1
 
-echo "== FMU package and fmpy tests"
+echo "== FMU package (all platforms), fmpy tests, wine and qemu-user tests"
 bash scripts/build_fmu.sh
 .venv/bin/fmpy validate dist/ShellConveyor.fmu
 .venv/bin/python -m pytest tests/python -q --ignore=tests/python/test_importers.py
