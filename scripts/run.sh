@@ -2,8 +2,10 @@
 # The main job: builds the FMU (Linux x86-64, Windows x86-64 and Linux
 # aarch64 binaries; --host-only or SHELL_CONVEYOR_HOST_ONLY=1 for Linux
 # x86-64 alone) and runs the paper's scenarios through fmpy, writing CSV
-# results and PNG plots into out/.
+# results and PNG plots into out/, and the FMI cross-check tree into
+# out/cross-check/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/build_fmu.sh "$@"
 .venv/bin/python scripts/run_paper.py --fmu dist/ShellConveyor.fmu --out out
+.venv/bin/python scripts/cross_check.py --fmu dist/ShellConveyor.fmu --out out/cross-check

@@ -49,6 +49,12 @@ pytestmark = pytest.mark.skipif(
 )
 
 
+@pytest.fixture(scope="module", autouse=True)
+def fresh_figures():
+    """out/cross/differences.txt collects this run's figures."""
+    (OUT / "differences.txt").unlink(missing_ok=True)
+
+
 def tool(name: str) -> str:
     path = shutil.which(name)
     if path is None:
