@@ -162,11 +162,11 @@ def runs(hosts, description):
     return result
 
 
-def record(name: str, value: float) -> None:
+def record(line: str) -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     with open(OUT / "differences.txt", "a") as f:
-        f.write(f"{name} {value:.3e}\n")
-    print(f"{name}: {value:.3e}", file=sys.stderr)
+        f.write(line + "\n")
+    print(line, file=sys.stderr)
 
 
 @pytest.mark.parametrize("platform", ["x86_64-windows", "aarch64-linux"])
@@ -179,7 +179,7 @@ def test_outputs_agree_with_the_linux_binary(runs, platform, dof):
     x_conv = 0
     assert abs(linux[-1, x_conv] - 2 * 0.09 * 2 * np.pi / 6) < 1e-9
     difference = largest_relative_difference(linux, other)
-    record(f"{platform} dof{dof} trajectory", difference)
+    record(f"{platform} dof{dof} trajectory: largest relative difference {difference:.3e}")
     assert difference <= RELATIVE
 
 
@@ -190,7 +190,7 @@ def test_a_linux_state_continues_identically_on_the_other_platform(runs, platfor
     continued = read_rows(runs[platform, dof] / "continued.txt")
     own = read_rows(runs[platform, dof] / "trajectory.txt")[2000:]
     difference = largest_relative_difference(linux, continued)
-    record(f"{platform} dof{dof} continued from the x86_64-linux state", difference)
+    record(f"{platform} dof{dof} continued from the x86_64-linux state: {difference:.3e}")
     assert difference <= RELATIVE
     # Continuing from a foreign state equals continuing from its own to the
     # same bound: the state format carries everything, nothing platform-bound.
@@ -223,7 +223,7 @@ def elf_needed(path: Path) -> set[str]:
 
 def test_the_dll_imports_only_windows_system_dlls():
     imports = dll_imports(BINARIES["x86_64-windows"])
-    record("x86_64-windows imports: " + " ".join(sorted(imports)) + " size", BINARIES["x86_64-windows"].stat().st_size)
+    record(f"x86_64-windows: {BINARIES['x86_64-windows'].stat().st_size} bytes, imports {' '.join(sorted(imports))}")
     assert "kernel32.dll" in imports
     assert imports <= WINDOWS_SYSTEM_DLLS, f"not a Windows system DLL: {imports - WINDOWS_SYSTEM_DLLS}"
 
@@ -231,7 +231,7 @@ def test_the_dll_imports_only_windows_system_dlls():
 @pytest.mark.parametrize("platform", ["x86_64-linux", "aarch64-linux"])
 def test_the_shared_objects_need_only_glibc_and_libgcc_s(platform):
     needed = elf_needed(BINARIES[platform])
-    record(f"{platform} needs: " + " ".join(sorted(needed)) + " size", BINARIES[platform].stat().st_size)
+    record(f"{platform}: {BINARIES[platform].stat().st_size} bytes, needs {' '.join(sorted(needed))}")
     assert "libc.so.6" in needed
     assert needed <= LINUX_LIBRARIES, f"beyond glibc and libgcc_s: {needed - LINUX_LIBRARIES}"
 
@@ -247,7 +247,7 @@ def test_the_fmu_carries_the_fmi2_platform_folders():
             assert fmu.read(name) == BINARIES[platform].read_bytes()
 
 
-def test_the_cross_check_tree_passes_fmpys_validation(tmp_path):
+def test_the_cross_check_tree_passes_fmpys_validation():
     from fmpy.cross_check.validate_vendor_repo import validate_repo
 
     out = ROOT / "out" / "cross-check"
