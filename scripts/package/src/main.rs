@@ -129,7 +129,7 @@ fn known_platforms() -> String {
 
 /// (model dir, output, [(platform, library)]) from either command-line form.
 fn parse(args: &[String]) -> Option<(PathBuf, PathBuf, Vec<(String, PathBuf)>)> {
-    if args.len() == 3 && !args[0].contains('=') {
+    if args.len() == 3 && !args.iter().any(|arg| arg.contains('=')) {
         let libraries = vec![("x86_64-linux".to_string(), PathBuf::from(&args[0]))];
         return Some((PathBuf::from(&args[1]), PathBuf::from(&args[2]), libraries));
     }
