@@ -1,13 +1,30 @@
 #!/usr/bin/env bash
-# Builds the release library and packs it into dist/ShellConveyor.fmu (FMI 2.0)
-# and dist/ShellConveyor-fmi3.fmu (FMI 3.0, with the model description build.rs
-# generates from the same declaration).
+# Builds the release library for Linux x86-64 and, unless --host-only or
+# SHELL_CONVEYOR_HOST_ONLY=1, for Windows x86-64 and Linux aarch64
+# (scripts/build_cross.sh), and packs dist/ShellConveyor.fmu (FMI 2.0:
+# binaries/linux64 and binaries/win64) and dist/ShellConveyor-fmi3.fmu
+# (FMI 3.0: x86_64-linux, x86_64-windows, aarch64-linux; with the model
+# description build.rs generates from the same declaration). Every binary is
+# also kept in dist/binaries/<FMI 3.0 platform>/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+for arg in "$@"; do
+  case $arg in
+    --host-only) export SHELL_CONVEYOR_HOST_ONLY=1 ;;
+    *) echo "usage: build_fmu.sh [--host-only]" >&2; exit 2 ;;
+  esac
+done
 bash scripts/setup.sh
 cargo build --release --locked -p shell_conveyor
-cargo run --release --locked -q -p fmu-package -- \
-  target/release/libshell_conveyor.so modelDescription dist/ShellConveyor.fmu
+mkdir -p dist/binaries/x86_64-linux
+cp target/release/libshell_conveyor.so dist/binaries/x86_64-linux/ShellConveyor.so
+binaries=(x86_64-linux=dist/binaries/x86_64-linux/ShellConveyor.so)
+if [ "${SHELL_CONVEYOR_HOST_ONLY:-0}" != 1 ]; then
+  bash scripts/build_cross.sh
+  binaries+=(x86_64-windows=dist/binaries/x86_64-windows/ShellConveyor.dll
+    aarch64-linux=dist/binaries/aarch64-linux/ShellConveyor.so)
+fi
+cargo run --release --locked -q -p fmu-package -- modelDescription dist/ShellConveyor.fmu "${binaries[@]}"
 fmi3_description=$(cargo build --release --locked -p shell_conveyor --message-format=json 2>/dev/null |
   .venv/bin/python -c 'import json, sys
 for line in sys.stdin:
@@ -15,4 +32,4 @@ for line in sys.stdin:
     if m.get("reason") == "build-script-executed" and "#shell_conveyor@" in m["package_id"]:
         print(m["out_dir"] + "/fmi3/modelDescription.xml")')
 cargo run --release --locked -q -p fmu-package -- --description "$fmi3_description" \
-  target/release/libshell_conveyor.so modelDescription dist/ShellConveyor-fmi3.fmu
+  modelDescription dist/ShellConveyor-fmi3.fmu "${binaries[@]}"

@@ -1,9 +1,13 @@
 #!/usr/bin/env bash
-# The main job: builds both FMUs (FMI 2.0 and 3.0) and runs the paper's
-# scenarios and a loading cycle (both directions, a pause, one bed by hand)
-# through fmpy, writing CSV results and PNG plots into out/.
+# The main job: builds both FMUs (FMI 2.0 and 3.0; Linux x86-64, Windows
+# x86-64 and Linux aarch64 binaries; --host-only or SHELL_CONVEYOR_HOST_ONLY=1
+# for Linux x86-64 alone) and runs the paper's scenarios and a loading cycle
+# (both directions, a pause, one bed by hand) through fmpy, writing CSV
+# results and PNG plots into out/, and the FMI cross-check tree into
+# out/cross-check/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/build_fmu.sh
+bash scripts/build_fmu.sh "$@"
 .venv/bin/python scripts/run_paper.py --fmu dist/ShellConveyor.fmu --out out
 .venv/bin/python scripts/loading_cycle.py --fmu dist/ShellConveyor.fmu --out out
+.venv/bin/python scripts/cross_check.py --fmu dist/ShellConveyor.fmu --out out/cross-check

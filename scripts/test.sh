@@ -1,10 +1,19 @@
 #!/usr/bin/env bash
 # Runs every test: formatting and lints, the Rust model and C-API tests (FMI 2.0
 # and 3.0), the C-API lifecycle under valgrind, the fmpy tests against both
-# packed FMUs (dist/ShellConveyor.fmu, dist/ShellConveyor-fmi3.fmu), and
-# the same FMU run by two independent importers (fmi-sim, fmi-rs).
+# packed FMUs (dist/ShellConveyor.fmu, dist/ShellConveyor-fmi3.fmu), the
+# same FMU run by two independent importers (fmi-sim, fmi-rs), and the
+# Windows x86-64 and Linux aarch64 binaries under wine and qemu-user
+# (tests/python/test_cross_platform.py; skipped with --host-only or
+# SHELL_CONVEYOR_HOST_ONLY=1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+for arg in "$@"; do
+  case $arg in
+    --host-only) export SHELL_CONVEYOR_HOST_ONLY=1 ;;
+    *) echo "usage: test.sh [--host-only]" >&2; exit 2 ;;
+  esac
+done
 bash scripts/setup.sh
 
 echo "== cargo fmt, clippy"
@@ -34,7 +43,7 @@ memcheck model_exchange model_exchange_bad_calls_answer_error_with_a_reason
 memcheck fmi3 early_return_stops_at_every_event_and_event_mode_takes_the_valve_command
 memcheck fmi3 states_round_trip_and_fmi2_states_are_refused
 
-echo "== FMU package and fmpy tests"
+echo "== FMU package (all platforms), fmpy tests, wine and qemu-user tests"
 bash scripts/build_fmu.sh
 .venv/bin/fmpy validate dist/ShellConveyor.fmu
 .venv/bin/fmpy validate dist/ShellConveyor-fmi3.fmu

@@ -57,7 +57,7 @@ pub fn flow_limit(q: f64, q_max: f64) -> (f64, f64) {
 
 /// Supply pressure pG(t) = pG_mean + ripple, and its time derivative (eq. 18).
 pub fn supply_pressure(params: &Params, pg_mean: f64, t: f64) -> (f64, f64) {
-    let (sin, cos) = (params.pg_omega * t).sin_cos();
+    let (sin, cos) = libm::sincos(params.pg_omega * t);
     (pg_mean + params.pg_amp * sin, params.pg_amp * params.pg_omega * cos)
 }
 

@@ -159,7 +159,7 @@ impl<const N: usize> Integrator<N> for Dopri5<N> {
             let attempt = self.attempt(system, &k1, h, &nominal);
             let err = attempt.err;
             if err <= 1.0 {
-                let factor = (err.powf(EXPONENT) / self.err_previous.powf(BETA) / SAFETY)
+                let factor = (libm::pow(err, EXPONENT) / libm::pow(self.err_previous, BETA) / SAFETY)
                     .clamp(1.0 / MAX_FACTOR, 1.0 / MIN_FACTOR);
                 let mut h_new = h / factor;
                 if rejected {
@@ -174,7 +174,7 @@ impl<const N: usize> Integrator<N> for Dopri5<N> {
             self.stats.rejected_steps += 1;
             rejected = true;
             self.h_next =
-                if err.is_finite() { h / (err.powf(0.2) / SAFETY).min(1.0 / MIN_FACTOR) } else { h * MIN_FACTOR };
+                if err.is_finite() { h / (libm::pow(err, 0.2) / SAFETY).min(1.0 / MIN_FACTOR) } else { h * MIN_FACTOR };
             if self.h_next < super::min_step(self.t) {
                 return Err(SolverError::StepSizeUnderflow { t: self.t, h: self.h_next });
             }
