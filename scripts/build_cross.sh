@@ -28,6 +28,14 @@ targets=(
 BINDGEN_EXTRA_CLANG_ARGS_x86_64_pc_windows_gnu="-I$(x86_64-w64-mingw32-gcc -print-file-name=include)"
 export BINDGEN_EXTRA_CLANG_ARGS_x86_64_pc_windows_gnu
 
+clean() { # clean RUST_TARGET: drop this package's artifacts, keep std and the dependencies
+  if has_rustup_target "$1"; then
+    cargo clean -q --release -p shell_conveyor --target "$1"
+  else
+    PATH="/usr/bin:$PATH" RUSTC=/usr/bin/rustc /usr/bin/cargo clean -q --release -p shell_conveyor --target "$1"
+  fi
+}
+
 has_rustup_target() {
   command -v rustup >/dev/null && rustup target list --installed 2>/dev/null | grep -qx "$1"
 }
@@ -36,6 +44,10 @@ build() { # build RUST_TARGET [cargo options...]
   local target=$1
   shift
   local started=$SECONDS
+  # The cache is shared by every checkout on the machine; cargo's freshness
+  # check compares file times, so the FMU's own crate (and the variable
+  # table its build script generates) is always built anew from this tree.
+  clean "$target"
   if has_rustup_target "$target"; then
     echo "build_cross: $target with the installed rustup target"
     cargo build -j 2 --release --locked -p shell_conveyor --lib --target "$target" "$@"

@@ -247,6 +247,15 @@ def test_the_fmu_carries_the_fmi2_platform_folders():
             assert fmu.read(name) == BINARIES[platform].read_bytes()
 
 
+def test_the_fmi3_fmu_carries_all_three_platforms():
+    with zipfile.ZipFile(DIST / "ShellConveyor-fmi3.fmu") as fmu:
+        binaries = {n for n in fmu.namelist() if n.startswith("binaries/")}
+        expected = {f"binaries/{platform}/{path.name}": path for platform, path in BINARIES.items()}
+        assert binaries == set(expected)
+        for name, path in expected.items():
+            assert fmu.read(name) == path.read_bytes(), name
+
+
 def test_the_cross_check_tree_passes_fmpys_validation():
     from fmpy.cross_check.validate_vendor_repo import validate_repo
 
