@@ -202,12 +202,16 @@ impl Hybrid {
     /// The outputs a small time h before and after t along the trajectory
     /// through x (the state moved by h times its derivative), and h: their
     /// central difference is each output's time derivative. h moves no state
-    /// by more than 1e-7 of its nominal, and is at most 1e-7 s.
+    /// by more than 1e-7 of its nominal and is at most 1e-7 s, but at least
+    /// 1e-9 s: the stiff shaft's fast states would otherwise shrink it until
+    /// outputs with a large offset (the conveyor position, from the cross
+    /// angle) lose their digits in the difference. The outputs are smooth
+    /// along the state's direction, so a larger move costs no accuracy.
     pub fn outputs_around(&self, t: f64, x: &States) -> (Outputs, Outputs, f64) {
         let dx = self.derivatives(t, x);
         let nominals = self.nominals();
         let speed = (0..NX).map(|i| (dx[i] / nominals[i]).abs()).fold(1.0, f64::max);
-        let h = 1e-7 / speed;
+        let h = (1e-7 / speed).max(1e-9);
         let along = |sign: f64| -> States { std::array::from_fn(|i| x[i] + sign * h * dx[i]) };
         (self.outputs(t - h, &along(-1.0)), self.outputs(t + h, &along(1.0)), h)
     }

@@ -171,12 +171,12 @@ def record(line: str) -> None:
 
 @pytest.mark.parametrize("platform", ["x86_64-windows", "aarch64-linux"])
 @pytest.mark.parametrize("dof", [1, 2])
-def test_outputs_agree_with_the_linux_binary(runs, platform, dof):
+def test_outputs_agree_with_the_linux_binary(runs, description, platform, dof):
     linux = read_rows(runs["x86_64-linux", dof] / "trajectory.txt")
     other = read_rows(runs[platform, dof] / "trajectory.txt")
     assert linux.shape == (4000, other.shape[1]) and np.isfinite(linux).all()
     # The run did something: the conveyor moved by one bed pitch.
-    x_conv = 0
+    x_conv = [v.name for v in real_outputs(description)].index("x_conv")
     assert abs(linux[-1, x_conv] - 2 * 0.09 * 2 * np.pi / 6) < 1e-9
     difference = largest_relative_difference(linux, other)
     record(f"{platform} dof{dof} trajectory: largest relative difference {difference:.3e}")

@@ -174,23 +174,27 @@ def test_output_derivatives_match_differences_of_outputs(fmu_path, conveyor3, do
     params = {**conveyor3.case_parameters("full_dirty", dof), "valve_command": 1.0}
     delta = 1e-6
     for t_probe in (0.05, 0.7, 1.9, 3.6):
-        values, derivatives = [], None
+        # One run read at t - delta, t, t + delta: the results do not depend on
+        # the communication steps, and one trajectory's dense output is smooth,
+        # where separately integrated runs differ by their own errors.
+        slave = FMU3Slave(guid=md3.guid, unzipDirectory=conveyor3.unzipdir,
+                          modelIdentifier="ShellConveyor", instanceName="derivatives")
+        slave.instantiate(logMessage=lambda *a: None)
+        variables = {v.name: v for v in md3.modelVariables}
+        for name, value in params.items():
+            v = variables[name]
+            (slave.setInt32 if v.type == "Int32" else slave.setFloat64)([v.valueReference], [value])
+        slave.enterInitializationMode(tolerance=1e-10, startTime=0.0)
+        slave.exitInitializationMode()
+        values, derivatives, t = [], None, 0.0
         for t_end in (t_probe - delta, t_probe, t_probe + delta):
-            slave = FMU3Slave(guid=md3.guid, unzipDirectory=conveyor3.unzipdir,
-                              modelIdentifier="ShellConveyor", instanceName="derivatives")
-            slave.instantiate(logMessage=lambda *a: None)
-            variables = {v.name: v for v in md3.modelVariables}
-            for name, value in params.items():
-                v = variables[name]
-                (slave.setInt32 if v.type == "Int32" else slave.setFloat64)([v.valueReference], [value])
-            slave.enterInitializationMode(tolerance=1e-10, startTime=0.0)
-            slave.exitInitializationMode()
-            slave.doStep(0.0, t_end)
+            slave.doStep(t, t_end - t)
+            t = t_end
             values.append(np.array(slave.getFloat64(vrs)))
             if t_end == t_probe:
                 derivatives = np.array(slave.getOutputDerivatives(vrs, [1] * len(vrs)))
-            slave.terminate()
-            slave.freeInstance()
+        slave.terminate()
+        slave.freeInstance()
         differences = (values[2] - values[0]) / (2 * delta)
         for v, d, n in zip(outputs, derivatives, differences):
             scale = max(abs(d), abs(n), 1e-9 * abs(values[1][outputs.index(v)]) / delta)
