@@ -157,7 +157,7 @@ def plot(path: Path, res: dict) -> None:
     for a in ax:
         a.grid(True, lw=0.3)
     fig.suptitle(f"ShellConveyor loading cycle: dof {res['dof']}, {res['load_case']}\nforwards two beds, "
-                 f"back one, pause, one bed by hand ({res['hand_torque']:g} N m) with the hydraulics off "
+                 f"back one, pause, one bed by hand ({res['hand_torque']:g} N m) with the hydraulics off\n"
                  f"(the crank turns with the drive: omega_hand = omega1/i_hand)")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
