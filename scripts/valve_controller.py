@@ -91,7 +91,36 @@ COLUMNS = ("time", "valve_command") + REAL_OUTPUTS + ("engaged", "passes")
 _PASS_END_RE = re.compile(r"t = ([0-9.eE+-]+) s: the roller leaves the cross")
 
 
-class ConveyorSlave:
+class _Slave:
+    """What both controllers' FMU wrappers share: lookup, life cycle, clean-up."""
+
+    def vr(self, name: str) -> int:
+        return self.variables[name].valueReference
+
+    def default_tolerance(self) -> float:
+        de = self.model_description.defaultExperiment
+        return float(de.tolerance) if de is not None and de.tolerance else 1e-6
+
+    def stop(self) -> None:
+        if self.instantiated:
+            self.slave.terminate()
+            self.slave.freeInstance()
+            self.instantiated = False
+
+    def close(self) -> None:
+        self.stop()
+        if self._owns_unzipdir and self.unzipdir is not None:
+            shutil.rmtree(self.unzipdir, ignore_errors=True)
+            self.unzipdir = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class ConveyorSlave(_Slave):
     """The FMU as an FMU2Slave, addressed by variable name.
 
     Extracting the archive once and instantiating several times (the tests
@@ -122,12 +151,6 @@ class ConveyorSlave:
         self.log: list[str] = []
         self._callbacks = None
 
-    def vr(self, name: str) -> int:
-        return self.variables[name].valueReference
-
-    def default_tolerance(self) -> float:
-        de = self.model_description.defaultExperiment
-        return float(de.tolerance) if de is not None and de.tolerance else 1e-6
 
     # --- life cycle ---------------------------------------------------------
 
@@ -165,23 +188,6 @@ class ConveyorSlave:
         s.enterInitializationMode()
         s.exitInitializationMode()
 
-    def stop(self) -> None:
-        if self.instantiated:
-            self.slave.terminate()
-            self.slave.freeInstance()
-            self.instantiated = False
-
-    def close(self) -> None:
-        self.stop()
-        if self._owns_unzipdir and self.unzipdir is not None:
-            shutil.rmtree(self.unzipdir, ignore_errors=True)
-            self.unzipdir = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
     # --- values -------------------------------------------------------------
 
@@ -251,13 +257,14 @@ class ConveyorSlave:
         return sorted(times)
 
 
-class ConveyorSlave3:
+class ConveyorSlave3(_Slave):
     """The FMI 3.0 FMU as an FMU3Slave with Event Mode and early return."""
 
     def __init__(self, fmu_path=DEFAULT_FMU3, instance_name="valve_controller_fmi3",
                  event_mode=True, log_events=False):
         self.fmu_path = Path(fmu_path)
         self.model_description = read_model_description(str(self.fmu_path))
+        self._owns_unzipdir = True
         self.unzipdir = extract(str(self.fmu_path))
         md = self.model_description
         self.variables = {v.name: v for v in md.modelVariables}
@@ -270,12 +277,6 @@ class ConveyorSlave3:
         self._real_vrs = [self.vr(n) for n in REAL_OUTPUTS]
         self.instantiated = False
 
-    def vr(self, name: str) -> int:
-        return self.variables[name].valueReference
-
-    def default_tolerance(self) -> float:
-        de = self.model_description.defaultExperiment
-        return float(de.tolerance) if de is not None and de.tolerance else 1e-6
 
     def start(self, parameters: dict, start_time: float = 0.0, tolerance: float | None = None,
               valve_command: float = 1.0) -> None:
@@ -301,23 +302,6 @@ class ConveyorSlave3:
             s.updateDiscreteStates()
             s.enterStepMode()
 
-    def stop(self) -> None:
-        if self.instantiated:
-            self.slave.terminate()
-            self.slave.freeInstance()
-            self.instantiated = False
-
-    def close(self) -> None:
-        self.stop()
-        if self.unzipdir is not None:
-            shutil.rmtree(self.unzipdir, ignore_errors=True)
-            self.unzipdir = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
     def set(self, name: str, value) -> None:
         v = self.variables[name]
