@@ -194,8 +194,9 @@ impl Call {
         }
     }
 
-    /// Calls whose phases are the same in both tables.
-    fn allowed_in_both(self) -> Option<Phases> {
+    /// Calls whose phases are the same in every table (both interfaces, both
+    /// standards).
+    pub(crate) fn allowed_in_both(self) -> Option<Phases> {
         Some(match self {
             Call::SetDebugLogging | Call::Reset => ALIVE,
             Call::SetupExperiment | Call::EnterInitializationMode => INSTANTIATED,

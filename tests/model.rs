@@ -1,29 +1,16 @@
 //! Model-level tests: the physics against balances, limits and independent
 //! computations, through the safe simulation API.
 
+mod common;
+
+use common::{empty_clean, full_dirty};
+
 use nalgebra::SVector;
 use shell_conveyor::model::one_dof::OneDof;
 use shell_conveyor::model::two_dof::TwoDof;
 use shell_conveyor::model::{Dof, Outputs, Params, Plant};
 use shell_conveyor::simulation::Simulation;
 use shell_conveyor::solver::OdeSystem;
-use shell_conveyor::variables::start_params;
-
-fn params_for(m_conveyor: f64, f_n: f64, f_f: f64) -> Params {
-    let (mut p, _) = start_params();
-    p.m_conveyor = m_conveyor;
-    p.f_n = f_n;
-    p.f = f_f / f_n;
-    p
-}
-
-fn empty_clean() -> Params {
-    params_for(147.75, 1471.5, 100.0)
-}
-
-fn full_dirty() -> Params {
-    params_for(591.0, 5886.0, 4250.0)
-}
 
 /// Outputs every `h` seconds up to `t_end`.
 fn run(params: Params, dof: Dof, rtol: f64, h: f64, t_end: f64) -> Vec<(f64, Outputs)> {

@@ -3,25 +3,12 @@
 //! inputs, against mirror symmetry, algebraic balances, an energy balance
 //! and the figures measured on an independent implementation.
 
+mod common;
+
+use common::{empty_clean, full_dirty};
+
 use shell_conveyor::model::{Dof, Inputs, Outputs, Params, Plant};
 use shell_conveyor::simulation::Simulation;
-use shell_conveyor::variables::start_params;
-
-fn params_for(m_conveyor: f64, f_n: f64, f_f: f64) -> Params {
-    let (mut p, _) = start_params();
-    p.m_conveyor = m_conveyor;
-    p.f_n = f_n;
-    p.f = f_f / f_n;
-    p
-}
-
-fn empty_clean() -> Params {
-    params_for(147.75, 1471.5, 100.0)
-}
-
-fn full_dirty() -> Params {
-    params_for(591.0, 5886.0, 4250.0)
-}
 
 /// One sample of a run: time, the inputs in force after it, the outputs.
 struct Sample {

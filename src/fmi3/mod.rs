@@ -81,12 +81,15 @@ impl Function {
     /// machines); Event Mode of co-simulation exists only with eventModeUsed.
     fn allowed(self, interface: Interface, event_mode_used: bool) -> Phases {
         let event = if event_mode_used { EVENT } else { 0 };
+        if let Some(phases) = match self {
+            Function::Shared(call) => call.allowed_in_both(),
+            _ => None,
+        } {
+            return phases;
+        }
         match interface {
             Interface::CoSimulation => match self {
                 Function::Shared(call) => match call {
-                    Call::SetDebugLogging | Call::Reset => ALIVE,
-                    Call::SetupExperiment | Call::EnterInitializationMode => INSTANTIATED,
-                    Call::ExitInitializationMode => INITIALIZATION,
                     Call::Terminate => STEP | STEP_FAILED | event,
                     Call::GetReal | Call::GetInteger | Call::GetBoolean | Call::GetString => {
                         INITIALIZATION | STEP | STEP_FAILED | event | TERMINATED | ERROR
@@ -94,12 +97,6 @@ impl Function {
                     Call::SetReal | Call::SetInteger | Call::SetBoolean | Call::SetString => {
                         INSTANTIATED | INITIALIZATION | STEP | event
                     }
-                    Call::GetFmuState
-                    | Call::SetFmuState
-                    | Call::FreeFmuState
-                    | Call::SerializedFmuStateSize
-                    | Call::SerializeFmuState
-                    | Call::DeSerializeFmuState => ALIVE,
                     Call::GetRealOutputDerivatives => STEP | STEP_FAILED | event | TERMINATED | ERROR,
                     Call::DoStep => STEP,
                     Call::EnterEventMode if event_mode_used => STEP,
@@ -111,9 +108,6 @@ impl Function {
             },
             Interface::ModelExchange => match self {
                 Function::Shared(call) => match call {
-                    Call::SetDebugLogging | Call::Reset => ALIVE,
-                    Call::SetupExperiment | Call::EnterInitializationMode => INSTANTIATED,
-                    Call::ExitInitializationMode => INITIALIZATION,
                     Call::Terminate => EVENT | CONTINUOUS,
                     Call::GetReal | Call::GetInteger | Call::GetBoolean | Call::GetString => {
                         INITIALIZATION | EVENT | CONTINUOUS | TERMINATED | ERROR
@@ -121,12 +115,6 @@ impl Function {
                     // Per variable: discrete inputs take effect in Event Mode only.
                     Call::SetReal => INSTANTIATED | INITIALIZATION | EVENT | CONTINUOUS,
                     Call::SetInteger | Call::SetBoolean | Call::SetString => INSTANTIATED | INITIALIZATION | EVENT,
-                    Call::GetFmuState
-                    | Call::SetFmuState
-                    | Call::FreeFmuState
-                    | Call::SerializedFmuStateSize
-                    | Call::SerializeFmuState
-                    | Call::DeSerializeFmuState => ALIVE,
                     Call::GetDirectionalDerivative => INITIALIZATION | EVENT | CONTINUOUS | TERMINATED | ERROR,
                     Call::EnterEventMode => CONTINUOUS,
                     Call::NewDiscreteStates | Call::EnterContinuousTimeMode => EVENT,

@@ -7,6 +7,8 @@ use std::path::PathBuf;
 use std::sync::{Mutex, Once};
 
 use fmi_sys::fmi2::*;
+use shell_conveyor::model::Params;
+use shell_conveyor::variables::start_params;
 
 pub const GUID: &str = shell_conveyor::variables::GUID;
 
@@ -257,4 +259,21 @@ impl Random {
     pub fn below(&mut self, n: u64) -> u64 {
         self.next() % n
     }
+}
+
+/// The parameters of a load case: conveyor mass, normal force, friction force.
+pub fn params_for(m_conveyor: f64, f_n: f64, f_f: f64) -> Params {
+    let (mut p, _) = start_params();
+    p.m_conveyor = m_conveyor;
+    p.f_n = f_n;
+    p.f = f_f / f_n;
+    p
+}
+
+pub fn empty_clean() -> Params {
+    params_for(147.75, 1471.5, 100.0)
+}
+
+pub fn full_dirty() -> Params {
+    params_for(591.0, 5886.0, 4250.0)
 }
