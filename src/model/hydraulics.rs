@@ -7,6 +7,7 @@ use super::{Inputs, Params};
 /// Q = sgn(dp)·sqrt(|dp|/r), with an odd cubic inside |dp| < dp_lam that
 /// matches value and slope at the band's edge (finite Jacobian at dp = 0).
 /// Returns (Q, dQ/d(dp)); dQ/dr is always -Q/(2r).
+#[inline(always)]
 pub fn orifice(dp: f64, r: f64, dp_lam: f64) -> (f64, f64) {
     if dp.abs() >= dp_lam {
         let q = (dp.abs() / r).sqrt();
@@ -24,6 +25,7 @@ pub const CAVITATION_BAND: f64 = 5.0;
 
 /// Anti-cavitation inflow G·max(0, -p), smoothed in |p| < CAVITATION_BAND.
 /// Returns (Q, dQ/dp).
+#[inline(always)]
 pub fn cavitation_inflow(p: f64, g: f64) -> (f64, f64) {
     let e = CAVITATION_BAND;
     if p >= e {
@@ -43,6 +45,7 @@ pub const FLOW_LIMIT_BAND: f64 = 1e-3;
 
 /// The supply-path flow limited to what the source delivers, smoothed:
 /// returns (limited flow, d limited / d flow). Never exceeds `q_max`.
+#[inline(always)]
 pub fn flow_limit(q: f64, q_max: f64) -> (f64, f64) {
     let w = FLOW_LIMIT_BAND * q_max;
     if q <= q_max - w {
@@ -56,6 +59,7 @@ pub fn flow_limit(q: f64, q_max: f64) -> (f64, f64) {
 }
 
 /// Supply pressure pG(t) = pG_mean + ripple, and its time derivative (eq. 18).
+#[inline(always)]
 pub fn supply_pressure(params: &Params, pg_mean: f64, t: f64) -> (f64, f64) {
     let (sin, cos) = libm::sincos(params.pg_omega * t);
     (pg_mean + params.pg_amp * sin, params.pg_amp * params.pg_omega * cos)
@@ -166,6 +170,7 @@ pub struct Flows {
 }
 
 /// Flows through the distributor at time t with line pressures p1, p2.
+#[inline(always)]
 pub fn distributor(params: &Params, inputs: &Inputs, valve: &Valve, t: f64, p1: f64, p2: f64) -> Flows {
     let (pg, dpg_dt) = supply_pressure(params, inputs.pg_mean, t);
     let (u, du_dt) = valve.opening(t, params.t_open);

@@ -108,6 +108,7 @@ impl Cross {
 
     /// Transmission ratio in `zone` at phi1 (the zone's formulas, continued
     /// smoothly beyond its edges).
+    #[inline(always)]
     pub fn ratio(&self, zone: i64, phi1: f64) -> Ratio {
         if !Self::is_engaged(zone) {
             return Ratio { i3: 0.0, di3: 0.0, d2i3: 0.0 };

@@ -38,6 +38,7 @@ struct Terms {
 }
 
 impl OneDof {
+    #[inline(always)]
     fn terms(&self, t: f64, y: &SVector<f64, 4>) -> Terms {
         let plant = &self.plant;
         let p = &plant.params;

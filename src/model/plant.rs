@@ -88,6 +88,11 @@ pub struct Plant {
     pub q: f64,
     pub i_const: f64,
     pub i_m2: f64,
+    /// 1/C1, 1/C2 and 1/v_eps: the right-hand side multiplies rather than
+    /// divides, as a division costs several multiplications.
+    inverse_c1: f64,
+    inverse_c2: f64,
+    inverse_v_eps: f64,
     /// Friction force in the guides, f·F_N with F_N from the inputs.
     pub f_f: f64,
     /// The continuous inputs; change them with [`Plant::set_inputs`].
@@ -166,6 +171,9 @@ impl Plant {
             cross: Cross::new(&params),
             q: params.v_g / (2.0 * std::f64::consts::PI),
             i_const: params.i_const(),
+            inverse_c1: 1.0 / params.c1,
+            inverse_c2: 1.0 / params.c2,
+            inverse_v_eps: 1.0 / params.v_eps,
             i_m2: params.i_m2(),
             f_f: params.f_f(),
             inputs: Inputs::paper(&params),
@@ -193,33 +201,37 @@ impl Plant {
         Mode { zone, zone_lo, zone_hi, valve }
     }
 
+    #[inline(always)]
     pub fn flows(&self, mode: &Mode, t: f64, p1: f64, p2: f64) -> Flows {
         distributor(&self.params, &self.inputs, &mode.valve, t, p1, p2)
     }
 
     /// Pressure build-up in both lines (eqs. 14–15) with leakage and the
     /// anti-cavitation inflow.
+    #[inline(always)]
     pub fn line_rates(&self, flows: &Flows, omega: f64, p1: f64, p2: f64) -> LineRates {
         let p = &self.params;
         let (cav1, dcav1) = cavitation_inflow(p1, p.g_cav);
         let (cav2, dcav2) = cavitation_inflow(p2, p.g_cav);
+        let (inverse_c1, inverse_c2) = (self.inverse_c1, self.inverse_c2);
         LineRates {
-            dp1: (flows.q1 - self.q * omega - p.z1 * p1 + cav1) / p.c1,
-            dp2: (self.q * omega - flows.q2 - p.z2 * p2 + cav2) / p.c2,
-            dp1_dp1: (flows.dq1_dp1 - p.z1 + dcav1) / p.c1,
-            dp2_dp2: (-flows.dq2_dp2 - p.z2 + dcav2) / p.c2,
-            dp1_domega: -self.q / p.c1,
-            dp2_domega: self.q / p.c2,
-            dp1_dt: flows.dq1_dt / p.c1,
-            dp2_dt: -flows.dq2_dt / p.c2,
+            dp1: (flows.q1 - self.q * omega - p.z1 * p1 + cav1) * inverse_c1,
+            dp2: (self.q * omega - flows.q2 - p.z2 * p2 + cav2) * inverse_c2,
+            dp1_dp1: (flows.dq1_dp1 - p.z1 + dcav1) * inverse_c1,
+            dp2_dp2: (-flows.dq2_dp2 - p.z2 + dcav2) * inverse_c2,
+            dp1_domega: -self.q * inverse_c1,
+            dp2_domega: self.q * inverse_c2,
+            dp1_dt: flows.dq1_dt * inverse_c1,
+            dp2_dt: -flows.dq2_dt * inverse_c2,
         }
     }
 
     /// Regularised sign of the conveyor velocity, tanh(v/v_eps), and its
     /// derivative: friction opposes motion but never drives the conveyor.
+    #[inline(always)]
     pub fn friction_sign(&self, v: f64) -> (f64, f64) {
-        let sign = libm::tanh(v / self.params.v_eps);
-        (sign, (1.0 - sign * sign) / self.params.v_eps)
+        let sign = libm::tanh(v * self.inverse_v_eps);
+        (sign, (1.0 - sign * sign) * self.inverse_v_eps)
     }
 
     /// Nominal pressure and torque for absolute tolerances.

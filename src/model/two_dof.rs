@@ -41,6 +41,7 @@ struct Terms {
 }
 
 impl TwoDof {
+    #[inline(always)]
     fn terms(&self, t: f64, y: &SVector<f64, 6>) -> Terms {
         let plant = &self.plant;
         let p = &plant.params;

@@ -1,5 +1,6 @@
 use nalgebra::SVector;
 
+use super::power::{power, power2};
 use super::{locate_crossing, Integrator, OdeSystem, SolverError, Stats, StepEnd};
 use crate::codec::{DecodeError, Reader, Writer};
 
@@ -159,7 +160,7 @@ impl<const N: usize> Integrator<N> for Dopri5<N> {
             let attempt = self.attempt(system, &k1, h, &nominal);
             let err = attempt.err;
             if err <= 1.0 {
-                let factor = (libm::pow(err, EXPONENT) / libm::pow(self.err_previous, BETA) / SAFETY)
+                let factor = (power2(err, EXPONENT, self.err_previous, -BETA) / SAFETY)
                     .clamp(1.0 / MAX_FACTOR, 1.0 / MIN_FACTOR);
                 let mut h_new = h / factor;
                 if rejected {
@@ -174,7 +175,7 @@ impl<const N: usize> Integrator<N> for Dopri5<N> {
             self.stats.rejected_steps += 1;
             rejected = true;
             self.h_next =
-                if err.is_finite() { h / (libm::pow(err, 0.2) / SAFETY).min(1.0 / MIN_FACTOR) } else { h * MIN_FACTOR };
+                if err.is_finite() { h / (power(err, 0.2) / SAFETY).min(1.0 / MIN_FACTOR) } else { h * MIN_FACTOR };
             if self.h_next < super::min_step(self.t) {
                 return Err(SolverError::StepSizeUnderflow { t: self.t, h: self.h_next });
             }

@@ -52,6 +52,7 @@ impl<const N: usize> Lu<N> {
     }
 
     /// Solves A·x = b.
+    #[inline(always)]
     pub fn solve(&self, b: SVector<f64, N>) -> SVector<f64, N> {
         let mut x = [0.0; N];
         x.copy_from_slice(b.as_slice());

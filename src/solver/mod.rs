@@ -7,6 +7,7 @@
 
 mod dopri5;
 mod lu;
+mod power;
 mod rodas4;
 
 pub use dopri5::Dopri5;

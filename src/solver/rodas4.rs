@@ -197,7 +197,7 @@ impl<const N: usize> Integrator<N> for Rodas4<N> {
             let err = attempt.err;
             if err <= 1.0 {
                 let factor = if self.h_previous > 0.0 && self.err_previous > 0.0 {
-                    libm::pow(err, PI_EXPONENT) / libm::pow(self.err_previous, PI_BETA) / SAFETY
+                    super::power::power2(err, PI_EXPONENT, self.err_previous, -PI_BETA) / SAFETY
                 } else {
                     err.sqrt().sqrt() / SAFETY
                 }
