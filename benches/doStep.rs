@@ -7,9 +7,10 @@ use std::time::Instant;
 
 use fmi_sys::fmi2::*;
 use nalgebra::SVector;
+use shell_conveyor::model::hydraulics::Valve;
 use shell_conveyor::model::one_dof::OneDof;
 use shell_conveyor::model::two_dof::TwoDof;
-use shell_conveyor::model::{Dof, Params, Plant};
+use shell_conveyor::model::{Dof, Mode, Params, Plant};
 use shell_conveyor::simulation::Simulation;
 use shell_conveyor::solver::{OdeSystem, Stats};
 use shell_conveyor::variables::{start_params, GUID, VARIABLES};
@@ -100,45 +101,51 @@ fn work(dof: Dof) -> Stats {
     simulation.stats()
 }
 
-/// Nanoseconds per right-hand side, over states of the scenario.
-fn rhs_cost<const N: usize, S: OdeSystem<N>>(system: &S, states: &[(f64, SVector<f64, N>)]) -> f64 {
-    let rounds = 200;
+/// Nanoseconds per right-hand side, over the scenario's trajectory. Each
+/// evaluation's input depends on the previous one's result (times zero), as
+/// in an integrator's stages: independent calls would overlap in the CPU and
+/// time its throughput, not the latency a step waits for.
+fn rhs_cost<const N: usize, S: OdeSystem<N>>(samples: &[(S, f64, SVector<f64, N>)]) -> f64 {
+    let rounds = 50;
+    let mut carry = SVector::<f64, N>::zeros();
     let start = Instant::now();
     for _ in 0..rounds {
-        for (t, y) in states {
-            black_box(system.rhs(black_box(*t), black_box(y)));
+        for (system, t, y) in samples {
+            carry = system.rhs(*t, &(y + carry * black_box(0.0)));
         }
     }
-    start.elapsed().as_secs_f64() * 1e9 / (rounds * states.len()) as f64
+    black_box(carry);
+    start.elapsed().as_secs_f64() * 1e9 / (rounds * samples.len()) as f64
+}
+
+/// The states every millisecond of the scenario after the spool has opened,
+/// each with the model in its mode there.
+fn trajectory<const N: usize, S>(dof: Dof, model: impl Fn(Plant, Mode) -> S) -> Vec<(S, f64, SVector<f64, N>)> {
+    let plant = Plant::new(full_dirty(), dof).unwrap();
+    let open = Valve { t0: 0.0, u0: 1.0, command: 1.0 };
+    let mut simulation = Simulation::new(plant, 0.0, 1e-6, 1.0);
+    (50..4000)
+        .map(|k| {
+            let t = k as f64 * 1e-3;
+            simulation.advance_to(t, &mut |_| {}).unwrap();
+            let mut y = SVector::<f64, N>::zeros();
+            simulation.continuous_state(y.as_mut_slice());
+            (model(plant, plant.mode_at(y[0], open)), t, y)
+        })
+        .collect()
 }
 
 fn rhs_nanoseconds(dof: Dof) -> f64 {
-    let plant = Plant::new(full_dirty(), dof).unwrap();
-    let valve = shell_conveyor::model::hydraulics::Valve { t0: 0.0, u0: 1.0, command: 1.0 };
-    let mode = plant.mode_in_zone(0, valve);
-    let samples = 1000;
-    let costs: Vec<f64> = (0..9)
-        .map(|_| match dof {
-            Dof::One => {
-                let states: Vec<_> = (0..samples)
-                    .map(|i| {
-                        let s = i as f64 / samples as f64;
-                        (s * 3.0, SVector::<f64, 4>::new(300.0 * s, 100.0, 2.2e6, 1.1e6))
-                    })
-                    .collect();
-                rhs_cost(&OneDof { plant, mode }, &states)
-            }
-            Dof::Two => {
-                let states: Vec<_> = (0..samples)
-                    .map(|i| {
-                        let s = i as f64 / samples as f64;
-                        (s * 3.0, SVector::<f64, 6>::new(300.0 * s, 100.0, 1e-4, 60.0, 2.2e6, 1.1e6))
-                    })
-                    .collect();
-                rhs_cost(&TwoDof { plant, mode }, &states)
-            }
-        })
-        .collect();
+    let costs: Vec<f64> = match dof {
+        Dof::One => {
+            let samples = trajectory::<4, _>(dof, |plant, mode| OneDof { plant, mode });
+            (0..9).map(|_| rhs_cost(&samples)).collect()
+        }
+        Dof::Two => {
+            let samples = trajectory::<6, _>(dof, |plant, mode| TwoDof { plant, mode });
+            (0..9).map(|_| rhs_cost(&samples)).collect()
+        }
+    };
     median(costs)
 }
 
