@@ -170,6 +170,7 @@ pub struct Flows {
 }
 
 /// Flows through the distributor at time t with line pressures p1, p2.
+// Inlined, so that in `rhs` what only the Jacobian needs drops out.
 #[inline(always)]
 pub fn distributor(params: &Params, inputs: &Inputs, valve: &Valve, t: f64, p1: f64, p2: f64) -> Flows {
     let (pg, dpg_dt) = supply_pressure(params, inputs.pg_mean, t);

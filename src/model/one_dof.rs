@@ -38,6 +38,7 @@ struct Terms {
 }
 
 impl OneDof {
+    // Inlined, so that in `rhs` what only the Jacobian needs drops out.
     #[inline(always)]
     fn terms(&self, t: f64, y: &SVector<f64, 4>) -> Terms {
         let plant = &self.plant;

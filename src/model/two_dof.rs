@@ -41,6 +41,7 @@ struct Terms {
 }
 
 impl TwoDof {
+    // Inlined, so that in `rhs` what only the Jacobian needs drops out.
     #[inline(always)]
     fn terms(&self, t: f64, y: &SVector<f64, 6>) -> Terms {
         let plant = &self.plant;

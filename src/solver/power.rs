@@ -15,7 +15,7 @@ pub fn power2(x: f64, a: f64, z: f64, b: f64) -> f64 {
     exp(a * ln(x) + b * ln(z))
 }
 
-/// Natural logarithm, relative error below 1e-15 for normal positive x;
+/// Natural logarithm, to a few rounding errors for normal positive x;
 /// −∞ for 0 and subnormals, NaN for NaN and negative x.
 fn ln(x: f64) -> f64 {
     if x.is_nan() || x < 0.0 {
@@ -56,7 +56,7 @@ const INVERSE_FACTORIAL: [f64; 12] = {
     c
 };
 
-/// Exponential, relative error below 1e-15; 0 below −708, ∞ above 709.
+/// Exponential, to a few rounding errors; 0 below −708, ∞ above 709.
 fn exp(y: f64) -> f64 {
     if y.is_nan() {
         return y;
