@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{empty_clean, full_dirty};
+use common::{bisect, empty_clean, full_dirty};
 
 use nalgebra::SVector;
 use shell_conveyor::model::one_dof::OneDof;
@@ -46,17 +46,6 @@ fn one_pass_moves_the_conveyor_one_pitch_then_it_rests() {
 fn dwell_balance(p: &Params) -> (f64, f64, f64) {
     let q = p.v_g / (2.0 * std::f64::consts::PI);
     let flow = |dp: f64, r: f64| dp.signum() * (dp.abs() / r).sqrt();
-    let bisect = |f: &dyn Fn(f64) -> f64, mut lo: f64, mut hi: f64| {
-        for _ in 0..200 {
-            let mid = 0.5 * (lo + hi);
-            if f(lo) * f(mid) <= 0.0 {
-                hi = mid
-            } else {
-                lo = mid
-            }
-        }
-        0.5 * (lo + hi)
-    };
     let pressures = |omega: f64| {
         let p2 = bisect(&|p2| q * omega - flow(p2 - p.p0, p.r2_open) - p.z2 * p2, p.p0, p.pg_mean);
         (p2 + p.b_d * omega / q, p2)

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{empty_clean, full_dirty};
+use common::{bisect, empty_clean, full_dirty};
 
 use shell_conveyor::model::{Dof, Inputs, Outputs, Params, Plant};
 use shell_conveyor::simulation::Simulation;
@@ -55,18 +55,6 @@ fn passes_after(out: &[Sample], after: f64) -> Vec<(f64, f64)> {
         }
     }
     intervals
-}
-
-fn bisect(f: &dyn Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if f(lo) * f(mid) <= 0.0 {
-            hi = mid
-        } else {
-            lo = mid
-        }
-    }
-    0.5 * (lo + hi)
 }
 
 fn flow(dp: f64, r: f64) -> f64 {

@@ -277,3 +277,17 @@ pub fn empty_clean() -> Params {
 pub fn full_dirty() -> Params {
     params_for(591.0, 5886.0, 4250.0)
 }
+
+/// Root of f in [lo, hi] (f(lo) and f(hi) of opposite signs), by bisection
+/// to the last bit: the tests' independent steady-state solutions.
+pub fn bisect(f: &dyn Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if f(lo) * f(mid) <= 0.0 {
+            hi = mid
+        } else {
+            lo = mid
+        }
+    }
+    0.5 * (lo + hi)
+}
