@@ -161,6 +161,21 @@ fn default_tolerance_is_within_1e_5_of_a_tight_run() {
     }
 }
 
+/// The error stays within a loose tolerance too. Where the return flow
+/// reverses (t ≈ 0.025 s) the orifice's square root has its branch point; a
+/// step across it fooled the error estimate, and the rigid model was off by
+/// 7–14× the tolerance there until steps were kept to the orifices' horizon.
+#[test]
+fn loose_tolerances_hold_their_error_too() {
+    for dof in [Dof::One, Dof::Two] {
+        let tight = run(full_dirty(), dof, 1e-10, 1e-3, 4.0);
+        for rtol in [3e-5, 1e-5] {
+            let difference = relative_difference(&run(full_dirty(), dof, rtol, 1e-3, 4.0), &tight);
+            assert!(difference < rtol, "{dof:?}, tolerance {rtol}: {difference}");
+        }
+    }
+}
+
 #[test]
 fn results_do_not_depend_on_the_communication_step() {
     for dof in [Dof::One, Dof::Two] {

@@ -144,4 +144,8 @@ impl OdeSystem<4> for OneDof {
         let p = self.plant.nominal_pressure();
         Vector4::new(1.0, 1.0, p, p)
     }
+
+    fn smooth_horizon(&self, _t: f64, y: &SVector<f64, 4>, dydt: &SVector<f64, 4>) -> f64 {
+        self.plant.orifice_horizon(&self.mode, [y[P1], y[P2]], [dydt[P1], dydt[P2]])
+    }
 }

@@ -2,7 +2,7 @@
 //! continuous inputs, the discrete mode (cross zone and valve segment), the
 //! hydraulic line equations and the outputs.
 
-use super::hydraulics::{cavitation_inflow, distributor, Flows, Valve};
+use super::hydraulics::{cavitation_inflow, distributor, Flows, Side, Valve};
 use super::maltese_cross::{Angles, Cross, Ratio};
 use super::{Dof, Params};
 
@@ -93,6 +93,8 @@ pub struct Plant {
     inverse_c1: f64,
     inverse_c2: f64,
     inverse_v_eps: f64,
+    /// Largest rate of change of the supply pressure's ripple.
+    ripple_rate: f64,
     /// Friction force in the guides, f·F_N with F_N from the inputs.
     pub f_f: f64,
     /// The continuous inputs; change them with [`Plant::set_inputs`].
@@ -174,6 +176,7 @@ impl Plant {
             inverse_c1: 1.0 / params.c1,
             inverse_c2: 1.0 / params.c2,
             inverse_v_eps: 1.0 / params.v_eps,
+            ripple_rate: (params.pg_amp * params.pg_omega).abs(),
             i_m2: params.i_m2(),
             f_f: params.f_f(),
             inputs: Inputs::paper(&params),
@@ -204,6 +207,26 @@ impl Plant {
     #[inline(always)]
     pub fn flows(&self, mode: &Mode, t: f64, p1: f64, p2: f64) -> Flows {
         distributor(&self.params, &self.inputs, &mode.valve, t, p1, p2)
+    }
+
+    /// Time until the pressure drop over an open orifice, extrapolated
+    /// linearly, reaches its laminar band: near there the square root has its
+    /// branch point. The supply's ripple enters by its largest value and
+    /// rate, which keeps the estimate on the short side without a sine.
+    #[inline(always)]
+    pub fn orifice_horizon(&self, mode: &Mode, p: [f64; 2], dp_dt: [f64; 2]) -> f64 {
+        let params = &self.params;
+        let supply = |line: f64, rate: f64| {
+            let drop = ((self.inputs.pg_mean - line).abs() - params.pg_amp).max(0.0);
+            (drop, rate.abs() + self.ripple_rate)
+        };
+        let tank = |drop: f64, rate: f64| (drop.abs(), rate.abs());
+        let [(drop1, rate1), (drop2, rate2)] = match mode.valve.side() {
+            Side::Centre => [tank(p[0] - params.p0, dp_dt[0]), tank(p[1] - params.p0, dp_dt[1])],
+            Side::Forward => [supply(p[0], dp_dt[0]), tank(p[1] - params.p0, dp_dt[1])],
+            Side::Backward => [tank(p[0] - params.p0, dp_dt[0]), supply(p[1], dp_dt[1])],
+        };
+        ((drop1 + params.dp_lam) / rate1).min((drop2 + params.dp_lam) / rate2)
     }
 
     /// Pressure build-up in both lines (eqs. 14–15) with leakage and the

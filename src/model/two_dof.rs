@@ -164,4 +164,8 @@ impl OdeSystem<6> for TwoDof {
         let impedance = plant.params.b_t + (plant.params.k_t * plant.i_m2).sqrt();
         Vector6::new(1.0, 1.0, torque / plant.params.k_t, torque / impedance, pressure, pressure)
     }
+
+    fn smooth_horizon(&self, _t: f64, y: &SVector<f64, 6>, dydt: &SVector<f64, 6>) -> f64 {
+        self.plant.orifice_horizon(&self.mode, [y[P1], y[P2]], [dydt[P1], dydt[P2]])
+    }
 }

@@ -31,6 +31,14 @@ pub trait OdeSystem<const N: usize> {
     /// Magnitude below which a component counts as small: its absolute
     /// tolerance is the relative tolerance times this.
     fn nominal(&self) -> SVector<f64, N>;
+
+    /// Time over which the right-hand side stays smooth from (t, y) with
+    /// derivative dydt, as far as the system knows (e.g. until a square root
+    /// reaches its branch point): steps are kept to a share of it, because an
+    /// embedded error estimate is blind to a singularity inside the step.
+    fn smooth_horizon(&self, _t: f64, _y: &SVector<f64, N>, _dydt: &SVector<f64, N>) -> f64 {
+        f64::INFINITY
+    }
 }
 
 /// What the simulation needs of an integrator: it owns the state and steps
@@ -56,6 +64,11 @@ pub trait Integrator<const N: usize>: Copy + std::fmt::Debug {
     fn encode(&self, w: &mut crate::codec::Writer);
     fn decode(r: &mut Reader) -> Result<Self, DecodeError>;
 }
+
+/// Share of the system's smooth horizon one step may cover. Dormand–Prince
+/// steps towards an orifice's branch point that covered half of it had true
+/// errors 8–16× their estimate; at a third and below the estimate held.
+const HORIZON_SHARE: f64 = 0.25;
 
 /// Smallest step the time resolution allows at t.
 fn min_step(t: f64) -> f64 {

@@ -190,9 +190,10 @@ impl<const N: usize> Integrator<N> for Rodas4<N> {
             return Err(SolverError::NonFiniteState { t: self.t });
         }
         let nominal = system.nominal();
+        let max_step = MAX_STEP.min(super::HORIZON_SHARE * system.smooth_horizon(self.t, &self.y, &f0));
         let mut rejected = false;
         loop {
-            let (h, lands) = super::plan_step(self.t, t_limit, self.h_next, MAX_STEP)?;
+            let (h, lands) = super::plan_step(self.t, t_limit, self.h_next, max_step)?;
             let attempt = self.attempt(system, &linearization, h, &nominal)?;
             let err = attempt.err;
             if err <= 1.0 {
