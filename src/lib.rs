@@ -8,7 +8,7 @@
 //! doStep, the Model Exchange calls, logging), [`state`] (serialized states),
 //! [`simulation`] (runs the model with the integrator, events; what
 //! Co-Simulation uses), [`hybrid`] (the model as a hybrid ODE; what Model
-//! Exchange uses), [`solver`] (RODAS4, DOPRI5) and [`model`] (the physics).
+//! Exchange uses), [`solver`] (Rodas4P2, Tsitouras 5(4)) and [`model`] (the physics).
 //! The physics and the solver know nothing about FMI.
 
 #![deny(unsafe_code)]

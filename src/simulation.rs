@@ -11,7 +11,7 @@ use crate::hybrid::{Hybrid, States};
 use crate::model::one_dof::OneDof;
 use crate::model::two_dof::TwoDof;
 use crate::model::{hydraulics::Valve, Dof, Inputs, Mode, Outputs, Plant};
-use crate::solver::{Dopri5, Integrator, OdeSystem, Rodas4, SolverError, Stats, StepEnd};
+use crate::solver::{Integrator, OdeSystem, Rodas4, SolverError, Stats, StepEnd, Tsit5};
 
 /// Steps one call of [`Simulation::advance_to`] may take before it gives up.
 const MAX_STEPS_PER_ADVANCE: u64 = 2_000_000;
@@ -211,7 +211,7 @@ impl<M: Conveyor<N>, I: Integrator<N>, const N: usize> Run<M, I, N> {
 /// -5e5 1/s): it needs the L-stable Rosenbrock method.
 #[derive(Clone, Copy, Debug)]
 enum Variant {
-    One(Run<OneDof, Dopri5<4>, 4>),
+    One(Run<OneDof, Tsit5<4>, 4>),
     Two(Run<TwoDof, Rodas4<6>, 6>),
 }
 

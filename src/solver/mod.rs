@@ -1,17 +1,17 @@
 //! Integrators for the drive: an embedded Rosenbrock method (Rodas4P2, order
 //! 4(3), L-stable, of the RODAS4 family) with an analytic Jacobian, and an
-//! explicit Dormand–Prince 5(4) for the non-stiff rigid model; both with
+//! explicit Tsitouras 5(4) for the non-stiff rigid model; both with
 //! step-size control, dense output and location of state events. Their whole
 //! state is a small `Copy` value, so saving and restoring it is exact.
 //! Nothing here knows about the model.
 
-mod dopri5;
 mod lu;
 mod power;
 mod rodas4;
+mod tsit5;
 
-pub use dopri5::Dopri5;
 pub use rodas4::{Rodas4, StepEnd};
+pub use tsit5::Tsit5;
 
 use nalgebra::{SMatrix, SVector};
 
@@ -65,7 +65,7 @@ pub trait Integrator<const N: usize>: Copy + std::fmt::Debug {
     fn decode(r: &mut Reader) -> Result<Self, DecodeError>;
 }
 
-/// Share of the system's smooth horizon one step may cover. Dormand–Prince
+/// Share of the system's smooth horizon one step may cover. Explicit 5(4)
 /// steps towards an orifice's branch point that covered half of it had true
 /// errors 8–16× their estimate; at a third and below the estimate held.
 const HORIZON_SHARE: f64 = 0.25;

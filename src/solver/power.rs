@@ -1,6 +1,6 @@
 //! Powers for the step-size controllers, exp(a·ln x) from short series.
 //! libm's `pow` is correctly rounded and cost about 50 ns a call, a sixth of
-//! a Dormand–Prince step; a step-size factor needs nine digits, not the last
+//! an explicit step; a step-size factor needs nine digits, not the last
 //! bit. Plain arithmetic, so every platform gets the same steps.
 
 use std::f64::consts::{LN_2, SQRT_2};

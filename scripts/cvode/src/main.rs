@@ -85,7 +85,7 @@ model_impl!(TwoDof, 6);
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Config {
-    /// The FMU's engine (Dormand–Prince for 1-DOF, RODAS4 for 2-DOF).
+    /// The FMU's engine (Tsitouras 5(4) for 1-DOF, Rodas4P2 for 2-DOF).
     Engine,
     /// CVODE Adams–Moulton with the fixed-point iteration.
     Adams,

@@ -4,51 +4,58 @@ use super::power::{power, power2};
 use super::{locate_crossing, Integrator, OdeSystem, SolverError, Stats, StepEnd};
 use crate::codec::{DecodeError, Reader, Writer};
 
-// Dormand–Prince 5(4) with Shampine's dense output of order 4 (Hairer,
-// Nørsett & Wanner, Solving ODEs I, §II.5–6).
-const C2: f64 = 1.0 / 5.0;
-const C3: f64 = 3.0 / 10.0;
-const C4: f64 = 4.0 / 5.0;
-const C5: f64 = 8.0 / 9.0;
-const A21: f64 = 1.0 / 5.0;
-const A31: f64 = 3.0 / 40.0;
-const A32: f64 = 9.0 / 40.0;
-const A41: f64 = 44.0 / 45.0;
-const A42: f64 = -56.0 / 15.0;
-const A43: f64 = 32.0 / 9.0;
-const A51: f64 = 19372.0 / 6561.0;
-const A52: f64 = -25360.0 / 2187.0;
-const A53: f64 = 64448.0 / 6561.0;
-const A54: f64 = -212.0 / 729.0;
-const A61: f64 = 9017.0 / 3168.0;
-const A62: f64 = -355.0 / 33.0;
-const A63: f64 = 46732.0 / 5247.0;
-const A64: f64 = 49.0 / 176.0;
-const A65: f64 = -5103.0 / 18656.0;
-const A71: f64 = 35.0 / 384.0;
-const A73: f64 = 500.0 / 1113.0;
-const A74: f64 = 125.0 / 192.0;
-const A75: f64 = -2187.0 / 6784.0;
-const A76: f64 = 11.0 / 84.0;
-const E1: f64 = 71.0 / 57600.0;
-const E3: f64 = -71.0 / 16695.0;
-const E4: f64 = 71.0 / 1920.0;
-const E5: f64 = -17253.0 / 339200.0;
-const E6: f64 = 22.0 / 525.0;
-const E7: f64 = -1.0 / 40.0;
-const D1: f64 = -12715105075.0 / 11282082432.0;
-const D3: f64 = 87487479700.0 / 32700410799.0;
-const D4: f64 = -10690763975.0 / 1880347072.0;
-const D5: f64 = 701980252875.0 / 199316789632.0;
-const D6: f64 = -1453857185.0 / 822651844.0;
-const D7: f64 = 69997945.0 / 29380423.0;
+// Tsitouras 5(4) (Tsitouras 2011, "Runge-Kutta pairs of order 5(4)
+// satisfying only the first column simplifying assumption"), FSAL, with its
+// free dense output of order 4.
+const C2: f64 = 0.161;
+const C3: f64 = 0.327;
+const C4: f64 = 0.9;
+const C5: f64 = 0.980_025_540_904_509_7;
+const A21: f64 = 0.161;
+const A31: f64 = -0.008_480_655_492_356_989;
+const A32: f64 = 0.335_480_655_492_357;
+const A41: f64 = 2.897_153_057_105_493_5;
+const A42: f64 = -6.359_448_489_975_075;
+const A43: f64 = 4.362_295_432_869_581_5;
+const A51: f64 = 5.325_864_828_439_257;
+const A52: f64 = -11.748_883_564_062_828;
+const A53: f64 = 7.495_539_342_889_836_5;
+const A54: f64 = -0.092_495_066_361_755_25;
+const A61: f64 = 5.861_455_442_946_42;
+const A62: f64 = -12.920_969_317_847_11;
+const A63: f64 = 8.159_367_898_576_159;
+const A64: f64 = -0.071_584_973_281_401;
+const A65: f64 = -0.028_269_050_394_068_383;
+const A71: f64 = 0.096_460_766_818_065_23;
+const A72: f64 = 0.01;
+const A73: f64 = 0.479_889_650_414_499_6;
+const A74: f64 = 1.379_008_574_103_742;
+const A75: f64 = -3.290_069_515_436_081;
+const A76: f64 = 2.324_710_524_099_774;
+const E1: f64 = -0.001_780_011_052_225_777;
+const E2: f64 = -0.000_816_434_459_656_746_9;
+const E3: f64 = 0.007_880_878_010_261_995;
+const E4: f64 = -0.144_711_007_173_262_9;
+const E5: f64 = 0.582_357_165_452_555_2;
+const E6: f64 = -0.458_082_105_929_186_97;
+const E7: f64 = 1.0 / 66.0;
+/// Dense output b_i(θ) = Σ_k R[i][k]·θ^(k+1).
+const R: [[f64; 4]; 7] = [
+    [1.0, -2.763_706_197_274_826, 2.913_255_461_821_912_6, -1.053_088_497_729_021_6],
+    [0.0, 0.131_7, -0.223_4, 0.101_7],
+    [0.0, 3.930_296_236_894_751_6, -5.941_033_872_131_505, 2.490_627_285_651_253],
+    [0.0, -12.411_077_166_933_676, 30.338_188_630_282_32, -16.548_102_889_244_902],
+    [0.0, 37.509_313_416_511_04, -88.178_904_894_766_4, 47.379_521_962_819_28],
+    [0.0, -27.896_526_289_197_286, 65.091_894_674_793_66, -34.870_657_861_496_61],
+    [0.0, 1.5, -4.0, 2.5],
+];
 
 /// Safety factor of the step-size proposal. With Hairer's 0.9 about one
-/// step in eight was rejected, in step with the 15 Hz supply ripple (the
+/// step in eight was rejected (Dormand–Prince 5(4), the method before), in step with the 15 Hz supply ripple (the
 /// error of a step of nearly constant size follows the ripple's phase);
 /// 0.8 rejects about one in a hundred at the same work for the same error.
 const SAFETY: f64 = 0.8;
-/// Exponents of the PI step-size controller (Hairer's DOPRI5, beta = 0.04).
+/// Exponents of the PI step-size controller (as Hairer's DOPRI5, beta = 0.04).
 const BETA: f64 = 0.04;
 const EXPONENT: f64 = 0.2 - BETA * 0.75;
 const MIN_FACTOR: f64 = 0.2;
@@ -70,16 +77,15 @@ struct Dense<const N: usize> {
 impl<const N: usize> Dense<N> {
     fn at(&self, t: f64) -> SVector<f64, N> {
         let s = (t - self.t0) / self.h;
-        let s1 = 1.0 - s;
         let r = &self.r;
-        r[0] + (r[1] + (r[2] + (r[3] + r[4] * s1) * s) * s1) * s
+        r[0] + (r[1] + (r[2] + (r[3] + r[4] * s) * s) * s) * s
     }
 }
 
-/// Explicit Dormand–Prince integrator for non-stiff systems; the derivative
+/// Explicit Tsitouras 5(4) integrator for non-stiff systems; the derivative
 /// at the current point is kept (first same as last) until the system changes.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Dopri5<const N: usize> {
+pub struct Tsit5<const N: usize> {
     t: f64,
     y: SVector<f64, N>,
     rtol: f64,
@@ -97,9 +103,9 @@ struct Attempt<const N: usize> {
     dense: Dense<N>,
 }
 
-impl<const N: usize> Integrator<N> for Dopri5<N> {
+impl<const N: usize> Integrator<N> for Tsit5<N> {
     fn new(t: f64, y: SVector<f64, N>, rtol: f64) -> Self {
-        Dopri5 {
+        Tsit5 {
             t,
             y,
             rtol,
@@ -225,7 +231,7 @@ impl<const N: usize> Integrator<N> for Dopri5<N> {
         } else {
             None
         };
-        Ok(Dopri5 { t, y, rtol, h_next, err_previous, derivative, dense, stats: Stats::decode(r)? })
+        Ok(Tsit5 { t, y, rtol, h_next, err_previous, derivative, dense, stats: Stats::decode(r)? })
     }
 
     fn stats(&self) -> Stats {
@@ -233,7 +239,7 @@ impl<const N: usize> Integrator<N> for Dopri5<N> {
     }
 }
 
-impl<const N: usize> Dopri5<N> {
+impl<const N: usize> Tsit5<N> {
     fn accept<S: OdeSystem<N>>(
         &mut self,
         system: &S,
@@ -280,28 +286,18 @@ impl<const N: usize> Dopri5<N> {
         let k4 = system.rhs(t + C4 * h, &(y + (k1 * A41 + k2 * A42 + k3 * A43) * h));
         let k5 = system.rhs(t + C5 * h, &(y + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * h));
         let k6 = system.rhs(t + h, &(y + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * h));
-        let y_new = y + (k1 * A71 + k3 * A73 + k4 * A74 + k5 * A75 + k6 * A76) * h;
+        let y_new = y + (k1 * A71 + k2 * A72 + k3 * A73 + k4 * A74 + k5 * A75 + k6 * A76) * h;
         let k7 = system.rhs(t + h, &y_new);
-        let error = (k1 * E1 + k3 * E3 + k4 * E4 + k5 * E5 + k6 * E6 + k7 * E7) * h;
+        let error = (k1 * E1 + k2 * E2 + k3 * E3 + k4 * E4 + k5 * E5 + k6 * E6 + k7 * E7) * h;
         let err = super::error_norm(&error, &y, &y_new, nominal, self.rtol * TOLERANCE_SHARE);
         let finite = k7.iter().all(|v| v.is_finite());
-        let difference = y_new - y;
-        let spline = k1 * h - difference;
+        let k = [*k1, k2, k3, k4, k5, k6, k7];
+        let power = |p: usize| k.iter().zip(&R).fold(SVector::zeros(), |sum, (ki, r)| sum + ki * (r[p] * h));
         Attempt {
             y: y_new,
             derivative: k7,
             err: if finite { err } else { f64::INFINITY },
-            dense: Dense {
-                t0: t,
-                h,
-                r: [
-                    y,
-                    difference,
-                    spline,
-                    difference - k7 * h - spline,
-                    (k1 * D1 + k3 * D3 + k4 * D4 + k5 * D5 + k6 * D6 + k7 * D7) * h,
-                ],
-            },
+            dense: Dense { t0: t, h, r: [y, power(0), power(1), power(2), power(3)] },
         }
     }
 }
@@ -333,9 +329,49 @@ mod tests {
         }
     }
 
+    /// The tableau as rounded to doubles: each stage at its node, the weights
+    /// of order 5 on the bushy trees and on one tall one, the error weights
+    /// summing to zero, and the dense output ending on the step's weights
+    /// with order 4 on the bushy trees for every θ.
+    #[test]
+    fn tableau_meets_its_order_conditions() {
+        let a: [&[f64]; 7] = [
+            &[],
+            &[A21],
+            &[A31, A32],
+            &[A41, A42, A43],
+            &[A51, A52, A53, A54],
+            &[A61, A62, A63, A64, A65],
+            &[A71, A72, A73, A74, A75, A76],
+        ];
+        let c = [0.0, C2, C3, C4, C5, 1.0, 1.0];
+        for (row, ci) in a.iter().zip(c) {
+            assert!((row.iter().sum::<f64>() - ci).abs() < 1e-14, "row sum against c = {ci}");
+        }
+        let b = a[6];
+        for k in 0..5 {
+            let quadrature: f64 = b.iter().zip(c).map(|(bi, ci)| bi * ci.powi(k)).sum();
+            assert!((quadrature - 1.0 / f64::from(k + 1)).abs() < 1e-14, "Σ b c^{k}");
+        }
+        let tall: f64 = (0..6).map(|i| b[i] * (0..i).map(|j| a[i][j] * c[j]).sum::<f64>()).sum();
+        assert!((tall - 1.0 / 6.0).abs() < 1e-14, "Σ b a c = {tall}");
+        assert!([E1, E2, E3, E4, E5, E6, E7].iter().sum::<f64>().abs() < 1e-14);
+        let weight = |i: usize, theta: f64| R[i].iter().rev().fold(0.0, |acc, r| (acc + r) * theta);
+        for (i, bi) in b.iter().enumerate() {
+            assert!((weight(i, 1.0) - bi).abs() < 1e-13, "b_{i}(1)");
+        }
+        assert!(weight(6, 1.0).abs() < 1e-14);
+        for theta in [0.1, 0.5, 0.9] {
+            for k in 0..4 {
+                let q: f64 = (0..7).map(|i| weight(i, theta) * c[i].powi(k)).sum();
+                assert!((q - theta.powi(k + 1) / f64::from(k + 1)).abs() < 1e-13, "θ = {theta}, k = {k}");
+            }
+        }
+    }
+
     #[test]
     fn accurate_steps_dense_output_and_events() {
-        let mut solver = Dopri5::new(0.0, Vector2::new(1.0, 0.0), 1e-9);
+        let mut solver = Tsit5::new(0.0, Vector2::new(1.0, 0.0), 1e-9);
         let mut worst: f64 = 0.0;
         loop {
             let end = solver.step(&Oscillator, 10.0).unwrap();
