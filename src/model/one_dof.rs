@@ -146,6 +146,8 @@ impl OdeSystem<4> for OneDof {
     }
 
     fn smooth_horizon(&self, _t: f64, y: &SVector<f64, 4>, dydt: &SVector<f64, 4>) -> f64 {
-        self.plant.orifice_horizon(&self.mode, [y[P1], y[P2]], [dydt[P1], dydt[P2]])
+        let plant = &self.plant;
+        let orifices = plant.orifice_horizon(&self.mode, [y[P1], y[P2]], [dydt[P1], dydt[P2]]);
+        orifices.min(plant.friction_horizon(&self.mode, y[PHI], y[OMEGA]))
     }
 }

@@ -95,6 +95,9 @@ pub struct Plant {
     inverse_v_eps: f64,
     /// Largest rate of change of the supply pressure's ripple.
     ripple_rate: f64,
+    /// d(v_conv)/d(phi1) per rad/s of motor speed at a zone's edge, where
+    /// the conveyor speed passes zero.
+    edge_speed_gain: f64,
     /// Friction force in the guides, f·F_N with F_N from the inputs.
     pub f_f: f64,
     /// The continuous inputs; change them with [`Plant::set_inputs`].
@@ -167,16 +170,20 @@ pub struct Outputs {
 impl Plant {
     pub fn new(params: Params, dof: Dof) -> Result<Plant, String> {
         params.validate(dof)?;
+        let cross = Cross::new(&params);
+        let i_const = params.i_const();
+        let (_, edge) = cross.zone_bounds(0);
         Ok(Plant {
             params,
             dof,
-            cross: Cross::new(&params),
+            cross,
             q: params.v_g / (2.0 * std::f64::consts::PI),
-            i_const: params.i_const(),
+            i_const,
             inverse_c1: 1.0 / params.c1,
             inverse_c2: 1.0 / params.c2,
             inverse_v_eps: 1.0 / params.v_eps,
             ripple_rate: (params.pg_amp * params.pg_omega).abs(),
+            edge_speed_gain: (i_const * cross.ratio(0, edge).di3 * params.i13).abs(),
             i_m2: params.i_m2(),
             f_f: params.f_f(),
             inputs: Inputs::paper(&params),
@@ -227,6 +234,19 @@ impl Plant {
             Side::Backward => [tank(p[0] - params.p0, dp_dt[0]), supply(p[1], dp_dt[1])],
         };
         ((drop1 + params.dp_lam) / rate1).min((drop2 + params.dp_lam) / rate2)
+    }
+
+    /// Time until the drive reaches the engagement's edge at its present
+    /// speed, plus the time the conveyor speed then needs to cross the
+    /// friction's band |v| < v_eps, where tanh(v/v_eps) has its poles near
+    /// the real axis. Near the edge v ≈ gain·(distance)·omega1.
+    #[inline(always)]
+    pub fn friction_horizon(&self, mode: &Mode, phi1: f64, omega1: f64) -> f64 {
+        if !Cross::is_engaged(mode.zone) {
+            return f64::INFINITY;
+        }
+        let speed = omega1.abs();
+        (Self::zone_indicator(mode, phi1) + self.params.v_eps / (self.edge_speed_gain * speed)) / speed
     }
 
     /// Pressure build-up in both lines (eqs. 14–15) with leakage and the

@@ -65,10 +65,13 @@ pub trait Integrator<const N: usize>: Copy + std::fmt::Debug {
     fn decode(r: &mut Reader) -> Result<Self, DecodeError>;
 }
 
-/// Share of the system's smooth horizon one step may cover. Explicit 5(4)
-/// steps towards an orifice's branch point that covered half of it had true
-/// errors 8–16× their estimate; at a third and below the estimate held.
-const HORIZON_SHARE: f64 = 0.25;
+/// Share of the system's smooth horizon one step may cover at tolerance
+/// rtol. A step that covers a share s of the way to a singularity has an
+/// error the estimate does not see, growing like s^6 for a fifth-order
+/// method; so s shrinks like rtol^(1/6), from all of it at 1e-4.
+fn horizon_share(rtol: f64) -> f64 {
+    power::power(rtol * 1e4, 1.0 / 6.0).min(1.0)
+}
 
 /// Smallest step the time resolution allows at t.
 fn min_step(t: f64) -> f64 {

@@ -190,7 +190,7 @@ impl<const N: usize> Integrator<N> for Rodas4<N> {
             return Err(SolverError::NonFiniteState { t: self.t });
         }
         let nominal = system.nominal();
-        let max_step = MAX_STEP.min(super::HORIZON_SHARE * system.smooth_horizon(self.t, &self.y, &f0));
+        let max_step = MAX_STEP.min(super::horizon_share(self.rtol) * system.smooth_horizon(self.t, &self.y, &f0));
         let mut rejected = false;
         loop {
             let (h, lands) = super::plan_step(self.t, t_limit, self.h_next, max_step)?;
