@@ -11,12 +11,14 @@ use crate::simulation::{decode_mode, encode_mode, Simulation};
 use crate::variables::GUID;
 
 const MAGIC: &[u8; 8] = b"ShConvSt";
-/// Raise when the layout changes; older states are then refused by name.
+/// Raise when the layout or the meaning of a field changes; older states
+/// are then refused by name.
 /// Version 2: the continuous inputs (valve_command in [−1, 1], pG_mean,
 /// Q_G_max, M_hand, F_N) and the parameter i_hand. Version 3: the interface
 /// and the Model Exchange state. Version 4: the standard (FMI 2.0 or 3.0) and
-/// the simulation's last event time.
-pub const FORMAT_VERSION: u64 = 4;
+/// the simulation's last event time. Version 5: the rigid model's dense
+/// output as Tsitouras' polynomial in θ (Dormand–Prince's form before).
+pub const FORMAT_VERSION: u64 = 5;
 
 /// A snapshot on its way to or from bytes.
 #[derive(Clone, Copy, Debug)]

@@ -105,6 +105,8 @@ pub struct Rodas4<const N: usize> {
     t: f64,
     y: SVector<f64, N>,
     rtol: f64,
+    /// horizon_share(rtol), kept: a power per step cost 3–4 % of a run.
+    horizon_share: f64,
     h_next: f64,
     /// Size and error of the previous accepted step (PI control; size 0
     /// after a restart, when there is no history).
@@ -133,6 +135,7 @@ impl<const N: usize> Integrator<N> for Rodas4<N> {
             t,
             y,
             rtol,
+            horizon_share: super::horizon_share(rtol),
             h_next: FIRST_STEP,
             h_previous: 0.0,
             err_previous: 0.0,
@@ -190,7 +193,7 @@ impl<const N: usize> Integrator<N> for Rodas4<N> {
             return Err(SolverError::NonFiniteState { t: self.t });
         }
         let nominal = system.nominal();
-        let max_step = MAX_STEP.min(super::horizon_share(self.rtol) * system.smooth_horizon(self.t, &self.y, &f0));
+        let max_step = MAX_STEP.min(self.horizon_share * system.smooth_horizon(self.t, &self.y, &f0));
         let mut rejected = false;
         loop {
             let (h, lands) = super::plan_step(self.t, t_limit, self.h_next, max_step)?;
@@ -270,7 +273,17 @@ impl<const N: usize> Integrator<N> for Rodas4<N> {
         } else {
             None
         };
-        Ok(Rodas4 { t, y, rtol, h_next, h_previous, err_previous, dense, stats: Stats::decode(r)? })
+        Ok(Rodas4 {
+            t,
+            y,
+            rtol,
+            horizon_share: super::horizon_share(rtol),
+            h_next,
+            h_previous,
+            err_previous,
+            dense,
+            stats: Stats::decode(r)?,
+        })
     }
 }
 

@@ -89,6 +89,8 @@ pub struct Tsit5<const N: usize> {
     t: f64,
     y: SVector<f64, N>,
     rtol: f64,
+    /// horizon_share(rtol), kept: a power per step cost 3–4 % of a run.
+    horizon_share: f64,
     h_next: f64,
     err_previous: f64,
     derivative: Option<SVector<f64, N>>,
@@ -109,6 +111,7 @@ impl<const N: usize> Integrator<N> for Tsit5<N> {
             t,
             y,
             rtol,
+            horizon_share: super::horizon_share(rtol),
             h_next: FIRST_STEP,
             err_previous: 1e-4,
             derivative: None,
@@ -160,7 +163,7 @@ impl<const N: usize> Integrator<N> for Tsit5<N> {
             return Err(SolverError::NonFiniteState { t: self.t });
         }
         let nominal = system.nominal();
-        let max_step = MAX_STEP.min(super::horizon_share(self.rtol) * system.smooth_horizon(self.t, &self.y, &k1));
+        let max_step = MAX_STEP.min(self.horizon_share * system.smooth_horizon(self.t, &self.y, &k1));
         let mut rejected = false;
         loop {
             let (h, lands) = super::plan_step(self.t, t_limit, self.h_next, max_step)?;
@@ -231,7 +234,17 @@ impl<const N: usize> Integrator<N> for Tsit5<N> {
         } else {
             None
         };
-        Ok(Tsit5 { t, y, rtol, h_next, err_previous, derivative, dense, stats: Stats::decode(r)? })
+        Ok(Tsit5 {
+            t,
+            y,
+            rtol,
+            horizon_share: super::horizon_share(rtol),
+            h_next,
+            err_previous,
+            derivative,
+            dense,
+            stats: Stats::decode(r)?,
+        })
     }
 
     fn stats(&self) -> Stats {
