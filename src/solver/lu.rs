@@ -10,7 +10,8 @@ use nalgebra::{SMatrix, SVector};
 pub struct Lu<const N: usize> {
     factors: [[f64; N]; N],
     inverse_diagonal: [f64; N],
-    pivots: [usize; N],
+    /// Row k of P·b is row order[k] of b: the exchanges as one gather.
+    order: [usize; N],
 }
 
 impl<const N: usize> Lu<N> {
@@ -22,7 +23,7 @@ impl<const N: usize> Lu<N> {
                 *value = matrix[(i, j)];
             }
         }
-        let mut pivots = [0; N];
+        let mut order: [usize; N] = std::array::from_fn(|k| k);
         let mut inverse_diagonal = [0.0; N];
         for k in 0..N {
             let mut pivot = k;
@@ -35,7 +36,7 @@ impl<const N: usize> Lu<N> {
             if !(largest > 0.0 && largest.is_finite()) {
                 return None;
             }
-            pivots[k] = pivot;
+            order.swap(pivot, k);
             a.swap(pivot, k);
             let inverse = 1.0 / a[k][k];
             inverse_diagonal[k] = inverse;
@@ -48,32 +49,29 @@ impl<const N: usize> Lu<N> {
                 }
             }
         }
-        Some(Lu { factors: a, inverse_diagonal, pivots })
+        Some(Lu { factors: a, inverse_diagonal, order })
     }
 
-    /// Solves A·x = b.
+    /// Solves A·x = b. Column by column: once x_j is known it is taken out
+    /// of every later row at once, so x_{j+1} waits on one multiply-add, not
+    /// on a row's whole sum.
+    // Index loops: with N fixed they unroll; the iterator form ran slower.
+    #[allow(clippy::needless_range_loop)]
     #[inline(always)]
     pub fn solve(&self, b: SVector<f64, N>) -> SVector<f64, N> {
-        let mut x = [0.0; N];
-        x.copy_from_slice(b.as_slice());
-        for k in 0..N {
-            x.swap(k, self.pivots[k]);
-        }
-        for i in 0..N {
-            let row = &self.factors[i];
-            let mut sum = x[i];
-            for j in 0..i {
-                sum -= row[j] * x[j];
+        let mut x: [f64; N] = std::array::from_fn(|k| b[self.order[k]]);
+        for j in 0..N {
+            let xj = x[j];
+            for i in j + 1..N {
+                x[i] -= self.factors[i][j] * xj;
             }
-            x[i] = sum;
         }
-        for i in (0..N).rev() {
-            let row = &self.factors[i];
-            let mut sum = x[i];
-            for j in i + 1..N {
-                sum -= row[j] * x[j];
+        for j in (0..N).rev() {
+            x[j] *= self.inverse_diagonal[j];
+            let xj = x[j];
+            for i in 0..j {
+                x[i] -= self.factors[i][j] * xj;
             }
-            x[i] = sum * self.inverse_diagonal[i];
         }
         SVector::from(x)
     }
