@@ -157,7 +157,11 @@ fn main() {
     println!("|---|---|---|");
     let row = |name: &str, f: &dyn Fn(i32) -> String| println!("| {name} | {} | {} |", f(1), f(2));
     let dof_of = |d: i32| if d == 1 { Dof::One } else { Dof::Two };
-    row("4 s, h = 1e-3, doStep only [ms]", &|d| format!("{:.3}", library.median_run(d, 1e-3, false) * 1e3));
+    // Measured once per model, so the ratio below uses the figures shown.
+    let measured = [1, 2].map(|d| library.median_run(d, 1e-3, false));
+    let rhs_ns = [1, 2].map(|d| rhs_nanoseconds(dof_of(d)));
+    let floor = |d: i32| work(dof_of(d)).rhs_evaluations as f64 * rhs_ns[d as usize - 1] * 1e-9;
+    row("4 s, h = 1e-3, doStep only [ms]", &|d| format!("{:.3}", measured[d as usize - 1] * 1e3));
     row("4 s, h = 1e-3, doStep + 6 outputs [ms]", &|d| format!("{:.3}", library.median_run(d, 1e-3, true) * 1e3));
     row("4 s, h = 1e-4, doStep only [ms]", &|d| format!("{:.3}", library.median_run(d, 1e-4, false) * 1e3));
     row("one doStep at h = 1e-4 [µs]", &|d| format!("{:.3}", library.median_run(d, 1e-4, false) / 4e4 * 1e6));
@@ -168,13 +172,7 @@ fn main() {
     row("LU factorizations / s", &|d| per_second(work(dof_of(d)).lu_factorizations));
     row("accepted steps / s", &|d| per_second(work(dof_of(d)).accepted_steps));
     row("rejected steps / s", &|d| per_second(work(dof_of(d)).rejected_steps));
-    row("one RHS evaluation [ns]", &|d| format!("{:.1}", rhs_nanoseconds(dof_of(d))));
-    row("floor = RHS evaluations × cost [ms]", &|d| {
-        let floor = work(dof_of(d)).rhs_evaluations as f64 * rhs_nanoseconds(dof_of(d)) * 1e-9;
-        format!("{:.3}", floor * 1e3)
-    });
-    row("measured (h = 1e-3) / floor", &|d| {
-        let floor = work(dof_of(d)).rhs_evaluations as f64 * rhs_nanoseconds(dof_of(d)) * 1e-9;
-        format!("{:.2}", library.median_run(d, 1e-3, false) / floor)
-    });
+    row("one RHS evaluation [ns]", &|d| format!("{:.1}", rhs_ns[d as usize - 1]));
+    row("floor = RHS evaluations × cost [ms]", &|d| format!("{:.3}", floor(d) * 1e3));
+    row("measured (h = 1e-3) / floor", &|d| format!("{:.2}", measured[d as usize - 1] / floor(d)));
 }
