@@ -161,18 +161,45 @@ fn default_tolerance_is_within_1e_5_of_a_tight_run() {
     }
 }
 
-/// The error stays within a loose tolerance too. Where the return flow
-/// reverses (t ≈ 0.025 s) the orifice's square root has its branch point; a
-/// step across it fooled the error estimate, and the rigid model was off by
-/// 7–14× the tolerance there until steps were kept to the orifices' horizon.
+/// The error stays within the tolerance, loose or tight. Where the return
+/// flow reverses (t ≈ 0.025 s) the orifice's square root has its branch
+/// point; steps across it fooled the error estimate, and the rigid model was
+/// off by 7–14× the tolerance at 3e-5 and 1e-5 until steps were kept to a
+/// share of the time left to get there (a share that shrinks with the
+/// tolerance, so the tight end holds as well).
 #[test]
-fn loose_tolerances_hold_their_error_too() {
+fn errors_stay_within_the_tolerance() {
     for dof in [Dof::One, Dof::Two] {
         let tight = run(full_dirty(), dof, 1e-10, 1e-3, 4.0);
-        for rtol in [3e-5, 1e-5] {
+        for rtol in [3e-5, 1e-5, 3e-8] {
             let difference = relative_difference(&run(full_dirty(), dof, rtol, 1e-3, 4.0), &tight);
             assert!(difference < rtol, "{dof:?}, tolerance {rtol}: {difference}");
         }
+    }
+}
+
+/// The same through a closing cycle at the default tolerance: the valve
+/// closes at 3.6 s, after the pass, and both lines drain to the tank through
+/// their orifices, whose pressure drops pass the laminar band (the rigid
+/// model was off by 1.5× the tolerance before the horizon).
+#[test]
+fn a_closing_cycle_holds_the_default_tolerance() {
+    let cycle = |dof: Dof, rtol: f64| {
+        let mut simulation = Simulation::new(Plant::new(full_dirty(), dof).unwrap(), 0.0, rtol, 1.0);
+        let mut out = Vec::new();
+        for k in 1..=7000 {
+            if k == 3600 {
+                simulation.set_valve_command(0.0);
+            }
+            let t = f64::from(k) * 1e-3;
+            simulation.advance_to(t, &mut |_| {}).unwrap();
+            out.push((t, simulation.outputs()));
+        }
+        out
+    };
+    for dof in [Dof::One, Dof::Two] {
+        let difference = relative_difference(&cycle(dof, 1e-6), &cycle(dof, 1e-10));
+        assert!(difference < 1e-6, "{dof:?}: {difference}");
     }
 }
 
