@@ -51,9 +51,10 @@ const R: [[f64; 4]; 7] = [
 ];
 
 /// Safety factor of the step-size proposal. With Hairer's 0.9 about one
-/// step in eight was rejected (Dormand–Prince 5(4), the method before), in step with the 15 Hz supply ripple (the
-/// error of a step of nearly constant size follows the ripple's phase);
-/// 0.8 rejects about one in a hundred at the same work for the same error.
+/// step in eight was rejected (Dormand–Prince 5(4), the method before), in
+/// step with the 15 Hz supply ripple (the error of a step of nearly constant
+/// size follows the ripple's phase); 0.8 rejects about one in a hundred at
+/// the same work for the same error, and does so for Tsitouras' method too.
 const SAFETY: f64 = 0.8;
 /// Exponents of the PI step-size controller (as Hairer's DOPRI5, beta = 0.04).
 const BETA: f64 = 0.04;
