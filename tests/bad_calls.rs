@@ -220,9 +220,9 @@ fn a_failed_step_reports_its_time_and_a_saved_state_rescues_the_instance() {
     let bytes = healthy.serialize(state);
     healthy.free_state(state);
     let t_saved = healthy.time;
-    // A friction sign that switches within 1e-300 m/s is a Coulomb jump the
-    // integrator cannot resolve; the step must fail cleanly.
-    let mut broken = Slave::initialised("broken", &[("v_eps", 1e-300), ("k_t", 1e300)], &[("dof", 2)], 1e-6);
+    // A shaft of stiffness 1e308 N·m/rad overflows the Jacobian; the step
+    // must fail cleanly. (At 1e300 the integrator copes: the rigid limit.)
+    let mut broken = Slave::initialised("broken", &[("v_eps", 1e-300), ("k_t", 1e308)], &[("dof", 2)], 1e-6);
     let status = broken.step(1.0);
     assert!(status == DISCARD || status == ERROR, "{status}");
     let (mut time, mut terminated) = (f64::NAN, 0);

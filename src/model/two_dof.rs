@@ -165,6 +165,11 @@ impl OdeSystem<6> for TwoDof {
         Vector6::new(1.0, 1.0, torque / plant.params.k_t, torque / impedance, pressure, pressure)
     }
 
+    // The angle, the twist and the pressures each depend, besides on
+    // themselves, only on the speeds (see `rhs_and_jacobian`).
+    const DIAGONAL_STATES: usize = 4;
+    const DIAGONAL_ORDER: [usize; 6] = [PHI, TWIST, P1, P2, OMEGA, TWIST_RATE];
+
     fn smooth_horizon(&self, _t: f64, y: &SVector<f64, 6>, dydt: &SVector<f64, 6>) -> f64 {
         self.plant.orifice_horizon(&self.mode, [y[P1], y[P2]], [dydt[P1], dydt[P2]])
     }

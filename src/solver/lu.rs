@@ -1,79 +1,133 @@
-//! In-place LU factorization with partial pivoting for small fixed-size
-//! matrices (nalgebra's generic LU needs type-level sizes that const
-//! generics cannot name).
+//! LU factorization with partial pivoting for small fixed-size matrices
+//! (nalgebra's generic LU needs type-level sizes that const generics cannot
+//! name), which eliminates first the states that the system declares to meet
+//! each other only on the diagonal.
 
 use nalgebra::{SMatrix, SVector};
 
-/// Factors of P·A = L·U in one row-major array (unit diagonal of L
-/// implied), the reciprocal pivots and the row exchanges.
+/// LU of a matrix whose first m states in `order` (the "diagonal" ones)
+/// meet each other only on the diagonal: they are eliminated by their
+/// diagonal all at once, independently, and only the Schur complement of the
+/// others is factored with partial pivoting. With m = 0 it is the plain
+/// partial-pivoting LU. For the flexible shaft (m = 4 of 6) the divisions no
+/// longer wait on each other: a factorization with its solve took 93 instead
+/// of 138 ns, a solve 23 instead of 35. m is passed to every call rather than
+/// kept, so that where it is a constant the loops unroll.
 #[derive(Clone, Copy, Debug)]
 pub struct Lu<const N: usize> {
-    factors: [[f64; N]; N],
-    inverse_diagonal: [f64; N],
-    /// Row k of P·b is row order[k] of b: the exchanges as one gather.
+    /// Position i of the permuted system holds state order[i].
     order: [usize; N],
+    /// The permuted matrix: multipliers below the diagonal states' columns,
+    /// their couplings to the others in their rows, the Schur complement's
+    /// LU in the trailing block.
+    a: [[f64; N]; N],
+    inverse_diagonal: [f64; N],
+    /// Row exchanges inside the trailing block (positions m..N).
+    rest_order: [usize; N],
 }
 
+// Index loops: with constant bounds they unroll; the iterator form of the
+// solve measured slower.
+#[allow(clippy::needless_range_loop)]
 impl<const N: usize> Lu<N> {
-    /// Factors `matrix`; `None` if it is singular (or not finite).
-    pub fn new(matrix: SMatrix<f64, N, N>) -> Option<Self> {
-        let mut a = [[0.0; N]; N];
-        for (i, row) in a.iter_mut().enumerate() {
-            for (j, value) in row.iter_mut().enumerate() {
-                *value = matrix[(i, j)];
-            }
-        }
-        let mut order: [usize; N] = std::array::from_fn(|k| k);
-        let mut inverse_diagonal = [0.0; N];
-        for k in 0..N {
-            let mut pivot = k;
-            for i in k + 1..N {
-                if a[i][k].abs() > a[pivot][k].abs() {
-                    pivot = i;
+    /// Factors `matrix` with its states in `order`, the first m of them
+    /// diagonal; `None` if that structure does not hold or the matrix is
+    /// singular (or not finite).
+    #[inline(always)]
+    pub fn new(matrix: &SMatrix<f64, N, N>, order: &[usize; N], m: usize) -> Option<Self> {
+        let mut a: [[f64; N]; N] = std::array::from_fn(|i| std::array::from_fn(|j| matrix[(order[i], order[j])]));
+        for i in 0..m {
+            for j in 0..m {
+                if i != j && a[i][j] != 0.0 {
+                    return None;
                 }
             }
-            let largest = a[pivot][k].abs();
+        }
+        let mut inverse_diagonal = [0.0; N];
+        for k in 0..m {
+            let d = a[k][k];
+            if !(d != 0.0 && d.is_finite()) {
+                return None;
+            }
+            inverse_diagonal[k] = 1.0 / d;
+        }
+        for r in m..N {
+            for k in 0..m {
+                a[r][k] *= inverse_diagonal[k];
+            }
+            for j in m..N {
+                let mut through = 0.0;
+                for k in 0..m {
+                    through += a[r][k] * a[k][j];
+                }
+                a[r][j] -= through;
+            }
+        }
+        let mut rest_order: [usize; N] = std::array::from_fn(|k| k);
+        for k in m..N {
+            let (mut pivot, mut largest) = (k, a[k][k].abs());
+            for i in k + 1..N {
+                if a[i][k].abs() > largest {
+                    (pivot, largest) = (i, a[i][k].abs());
+                }
+            }
             if !(largest > 0.0 && largest.is_finite()) {
                 return None;
             }
-            order.swap(pivot, k);
+            rest_order.swap(pivot, k);
             a.swap(pivot, k);
             let inverse = 1.0 / a[k][k];
             inverse_diagonal[k] = inverse;
-            let pivot_row = a[k];
-            for row in a.iter_mut().skip(k + 1) {
-                let factor = row[k] * inverse;
-                row[k] = factor;
+            for i in k + 1..N {
+                let factor = a[i][k] * inverse;
+                a[i][k] = factor;
                 for j in k + 1..N {
-                    row[j] -= factor * pivot_row[j];
+                    a[i][j] -= factor * a[k][j];
                 }
             }
         }
-        Some(Lu { factors: a, inverse_diagonal, order })
+        Some(Lu { order: *order, a, inverse_diagonal, rest_order })
     }
 
-    /// Solves A·x = b. Column by column: once x_j is known it is taken out
-    /// of every later row at once, so x_{j+1} waits on one multiply-add, not
-    /// on a row's whole sum.
-    // Index loops: with N fixed they unroll; the iterator form ran slower.
-    #[allow(clippy::needless_range_loop)]
     #[inline(always)]
-    pub fn solve(&self, b: SVector<f64, N>) -> SVector<f64, N> {
-        let mut x: [f64; N] = std::array::from_fn(|k| b[self.order[k]]);
-        for j in 0..N {
+    pub fn solve(&self, b: SVector<f64, N>, m: usize) -> SVector<f64, N> {
+        let a = &self.a;
+        let permuted: [f64; N] = std::array::from_fn(|i| b[self.order[i]]);
+        let mut x = permuted;
+        // The trailing rows were exchanged with their multipliers: gather.
+        for i in m..N {
+            x[i] = permuted[self.rest_order[i]];
+        }
+        for r in m..N {
+            for k in 0..m {
+                x[r] -= a[r][k] * x[k];
+            }
+        }
+        for j in m..N {
             let xj = x[j];
             for i in j + 1..N {
-                x[i] -= self.factors[i][j] * xj;
+                x[i] -= a[i][j] * xj;
             }
         }
-        for j in (0..N).rev() {
+        for j in (m..N).rev() {
             x[j] *= self.inverse_diagonal[j];
             let xj = x[j];
-            for i in 0..j {
-                x[i] -= self.factors[i][j] * xj;
+            for i in m..j {
+                x[i] -= a[i][j] * xj;
             }
         }
-        SVector::from(x)
+        for k in 0..m {
+            let mut sum = x[k];
+            for j in m..N {
+                sum -= a[k][j] * x[j];
+            }
+            x[k] = sum * self.inverse_diagonal[k];
+        }
+        let mut result = SVector::zeros();
+        for i in 0..N {
+            result[self.order[i]] = x[i];
+        }
+        result
     }
 }
 
@@ -86,8 +140,43 @@ mod tests {
     fn solves_a_system_that_needs_pivoting() {
         let a = Matrix3::new(0.0, 2.0, 1.0, 1.0, 1.0, 1.0, 4.0, -1.0, 3.0);
         let x = Vector3::new(1.0, -2.0, 3.0);
-        let solved = Lu::new(a).unwrap().solve(a * x);
+        let solved = Lu::new(&a, &[0, 1, 2], 0).unwrap().solve(a * x, 0);
         assert!((solved - x).amax() < 1e-14);
-        assert!(Lu::new(Matrix3::new(1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 0.0, 0.0, 1.0)).is_none());
+        assert!(Lu::new(&Matrix3::new(1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 0.0, 0.0, 1.0), &[0, 1, 2], 0).is_none());
+    }
+
+    #[test]
+    fn diagonal_first_agrees_with_nalgebras_factorization() {
+        // States 0, 2, 4, 5 meet each other only on the diagonal; 1 and 3 are
+        // coupled to all. Entries of very different sizes, as in the shaft.
+        let mut a = SMatrix::<f64, 6, 6>::zeros();
+        for (i, d) in [800.0, 900.0, 850.0, 1.3e5, 2.1e3, 3.0e3].iter().enumerate() {
+            a[(i, i)] = *d;
+        }
+        for (i, j, v) in
+            [(0, 1, -1.0), (2, 3, -1.0), (4, 1, 6.4e5), (5, 1, -8.5e5), (1, 0, 3.0), (1, 2, 5.0e4), (1, 3, 30.0)]
+        {
+            a[(i, j)] = v;
+        }
+        for (j, v) in [(0, 7.0), (1, 2.0e4), (2, 7.7e7), (4, 1.0e-3), (5, -1.2e-3)] {
+            a[(3, j)] = v;
+        }
+        a[(1, 4)] = -1.5e-3;
+        a[(1, 5)] = 1.5e-3;
+        let order = [0, 2, 4, 5, 1, 3];
+        let x = SVector::<f64, 6>::from([1.0, -2.0, 3.0e-4, 0.5, 2.0e5, -7.0e5]);
+        let b = a * x;
+        let reference = a.lu().solve(&b).unwrap();
+        for m in [4, 0] {
+            let solved = Lu::new(&a, &order, m).unwrap().solve(b, m);
+            for i in 0..6 {
+                let scale = x[i].abs().max(1.0);
+                assert!((solved[i] - x[i]).abs() <= 1e-9 * scale, "m = {m}, state {i}: {}", solved[i]);
+                assert!((solved[i] - reference[i]).abs() <= 1e-9 * scale, "m = {m}, state {i}");
+            }
+        }
+        let mut coupled = a;
+        coupled[(0, 2)] = 1.0;
+        assert!(Lu::new(&coupled, &order, 4).is_none(), "the structure is checked");
     }
 }

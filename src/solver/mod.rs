@@ -39,6 +39,25 @@ pub trait OdeSystem<const N: usize> {
     fn smooth_horizon(&self, _t: f64, _y: &SVector<f64, N>, _dydt: &SVector<f64, N>) -> f64 {
         f64::INFINITY
     }
+
+    /// How many states, first in [`OdeSystem::DIAGONAL_ORDER`], meet each
+    /// other in the Jacobian only on the diagonal: the linear solves
+    /// eliminate them first. The solver checks the structure at every
+    /// factorization.
+    const DIAGONAL_STATES: usize = 0;
+    /// The states in the order of elimination.
+    const DIAGONAL_ORDER: [usize; N] = identity();
+}
+
+/// 0, 1, …, N − 1.
+const fn identity<const N: usize>() -> [usize; N] {
+    let mut order = [0; N];
+    let mut i = 0;
+    while i < N {
+        order[i] = i;
+        i += 1;
+    }
+    order
 }
 
 /// What the simulation needs of an integrator: it owns the state and steps

@@ -333,10 +333,13 @@ impl<const N: usize> Rodas4<N> {
         for i in 0..N {
             matrix[(i, i)] += 1.0 / (GAMMA * h);
         }
-        let lu = Lu::new(matrix).ok_or(SolverError::SingularMatrix { t })?;
+        // A system that broke its declared structure is a model error; it
+        // is reported as a singular matrix, and the tests would catch it.
+        let m = S::DIAGONAL_STATES;
+        let lu = Lu::new(&matrix, &S::DIAGONAL_ORDER, m).ok_or(SolverError::SingularMatrix { t })?;
         self.stats.lu_factorizations += 1;
         let solve = |rhs: SVector<f64, N>| -> Result<SVector<f64, N>, SolverError> {
-            let mut k = lu.solve(rhs);
+            let mut k = lu.solve(rhs, m);
             super::flush_subnormals(&mut k);
             Ok(k)
         };
