@@ -89,6 +89,7 @@ impl<const N: usize> Lu<N> {
         Some(Lu { order: *order, a, inverse_diagonal, rest_order })
     }
 
+    /// Solves A·x = b, with the m given to [`Lu::new`].
     #[inline(always)]
     pub fn solve(&self, b: SVector<f64, N>, m: usize) -> SVector<f64, N> {
         let a = &self.a;
