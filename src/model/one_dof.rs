@@ -145,7 +145,7 @@ impl OdeSystem<4> for OneDof {
         Vector4::new(1.0, 1.0, p, p)
     }
 
-    fn smooth_horizon(&self, _t: f64, y: &SVector<f64, 4>, dydt: &SVector<f64, 4>) -> f64 {
+    fn smooth_horizon(&self, y: &SVector<f64, 4>, dydt: &SVector<f64, 4>) -> f64 {
         let plant = &self.plant;
         let orifices = plant.orifice_horizon(&self.mode, [y[P1], y[P2]], [dydt[P1], dydt[P2]]);
         orifices.min(plant.friction_horizon(&self.mode, y[PHI], y[OMEGA]))

@@ -170,7 +170,7 @@ impl OdeSystem<6> for TwoDof {
     const DIAGONAL_STATES: usize = 4;
     const DIAGONAL_ORDER: [usize; 6] = [PHI, TWIST, P1, P2, OMEGA, TWIST_RATE];
 
-    fn smooth_horizon(&self, _t: f64, y: &SVector<f64, 6>, dydt: &SVector<f64, 6>) -> f64 {
+    fn smooth_horizon(&self, y: &SVector<f64, 6>, dydt: &SVector<f64, 6>) -> f64 {
         self.plant.orifice_horizon(&self.mode, [y[P1], y[P2]], [dydt[P1], dydt[P2]])
     }
 }

@@ -32,11 +32,11 @@ pub trait OdeSystem<const N: usize> {
     /// tolerance is the relative tolerance times this.
     fn nominal(&self) -> SVector<f64, N>;
 
-    /// Time over which the right-hand side stays smooth from (t, y) with
+    /// Time over which the right-hand side stays smooth from state y with
     /// derivative dydt, as far as the system knows (e.g. until a square root
     /// reaches its branch point): steps are kept to a share of it, because an
     /// embedded error estimate is blind to a singularity inside the step.
-    fn smooth_horizon(&self, _t: f64, _y: &SVector<f64, N>, _dydt: &SVector<f64, N>) -> f64 {
+    fn smooth_horizon(&self, _y: &SVector<f64, N>, _dydt: &SVector<f64, N>) -> f64 {
         f64::INFINITY
     }
 

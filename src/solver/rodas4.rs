@@ -193,7 +193,7 @@ impl<const N: usize> Integrator<N> for Rodas4<N> {
             return Err(SolverError::NonFiniteState { t: self.t });
         }
         let nominal = system.nominal();
-        let max_step = MAX_STEP.min(self.horizon_share * system.smooth_horizon(self.t, &self.y, &f0));
+        let max_step = MAX_STEP.min(self.horizon_share * system.smooth_horizon(&self.y, &f0));
         let mut rejected = false;
         loop {
             let (h, lands) = super::plan_step(self.t, t_limit, self.h_next, max_step)?;

@@ -164,7 +164,7 @@ impl<const N: usize> Integrator<N> for Tsit5<N> {
             return Err(SolverError::NonFiniteState { t: self.t });
         }
         let nominal = system.nominal();
-        let max_step = MAX_STEP.min(self.horizon_share * system.smooth_horizon(self.t, &self.y, &k1));
+        let max_step = MAX_STEP.min(self.horizon_share * system.smooth_horizon(&self.y, &k1));
         let mut rejected = false;
         loop {
             let (h, lands) = super::plan_step(self.t, t_limit, self.h_next, max_step)?;
@@ -306,12 +306,17 @@ impl<const N: usize> Tsit5<N> {
         let err = super::error_norm(&error, &y, &y_new, nominal, self.rtol * TOLERANCE_SHARE);
         let finite = k7.iter().all(|v| v.is_finite());
         let k = [*k1, k2, k3, k4, k5, k6, k7];
-        let power = |p: usize| k.iter().zip(&R).fold(SVector::zeros(), |sum, (ki, r)| sum + ki * (r[p] * h));
+        let theta_coefficient =
+            |p: usize| k.iter().zip(&R).fold(SVector::zeros(), |sum, (ki, r)| sum + ki * (r[p] * h));
         Attempt {
             y: y_new,
             derivative: k7,
             err: if finite { err } else { f64::INFINITY },
-            dense: Dense { t0: t, h, r: [y, power(0), power(1), power(2), power(3)] },
+            dense: Dense {
+                t0: t,
+                h,
+                r: [y, theta_coefficient(0), theta_coefficient(1), theta_coefficient(2), theta_coefficient(3)],
+            },
         }
     }
 }
