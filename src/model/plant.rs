@@ -88,16 +88,20 @@ pub struct Plant {
     pub q: f64,
     pub i_const: f64,
     pub i_m2: f64,
-    /// 1/C1, 1/C2 and 1/v_eps: the right-hand side multiplies rather than
-    /// divides, as a division costs several multiplications.
+    /// 1/C1, 1/C2, 1/v_eps and 1/I_M2: the right-hand side multiplies
+    /// rather than divides, as a division costs several multiplications.
     inverse_c1: f64,
     inverse_c2: f64,
     inverse_v_eps: f64,
+    pub inverse_i_m2: f64,
     /// Largest rate of change of the supply pressure's ripple.
     ripple_rate: f64,
     /// d(v_conv)/d(phi1) per rad/s of motor speed at a zone's edge, where
     /// the conveyor speed passes zero.
     edge_speed_gain: f64,
+    /// Magnitudes below which the shaft's twist and twist rate count as
+    /// small (2-DOF); constants of the run, kept off the integrator's steps.
+    pub shaft_nominals: [f64; 2],
     /// Friction force in the guides, f·F_N with F_N from the inputs.
     pub f_f: f64,
     /// The continuous inputs; change them with [`Plant::set_inputs`].
@@ -173,18 +177,22 @@ impl Plant {
         let cross = Cross::new(&params);
         let i_const = params.i_const();
         let (_, edge) = cross.zone_bounds(0);
+        let q = params.v_g / (2.0 * std::f64::consts::PI);
+        let i_m2 = params.i_m2();
         Ok(Plant {
             params,
             dof,
             cross,
-            q: params.v_g / (2.0 * std::f64::consts::PI),
+            q,
             i_const,
             inverse_c1: 1.0 / params.c1,
             inverse_c2: 1.0 / params.c2,
             inverse_v_eps: 1.0 / params.v_eps,
+            inverse_i_m2: 1.0 / i_m2,
             ripple_rate: (params.pg_amp * params.pg_omega).abs(),
             edge_speed_gain: (i_const * cross.ratio(0, edge).di3 * params.i13).abs(),
-            i_m2: params.i_m2(),
+            i_m2,
+            shaft_nominals: shaft_nominals(&params, dof, q, i_m2),
             f_f: params.f_f(),
             inputs: Inputs::paper(&params),
         })
@@ -273,17 +281,19 @@ impl Plant {
     /// derivative: friction opposes motion but never drives the conveyor.
     #[inline(always)]
     pub fn friction_sign(&self, v: f64) -> (f64, f64) {
-        let sign = libm::tanh(v * self.inverse_v_eps);
+        let x = v * self.inverse_v_eps;
+        // Beyond 20, tanh is 1 to the last bit: libm's path there still
+        // divides, and the conveyor is mostly there.
+        if x.abs() > 20.0 {
+            return (1.0f64.copysign(x), 0.0);
+        }
+        let sign = libm::tanh(x);
         (sign, (1.0 - sign * sign) * self.inverse_v_eps)
     }
 
     /// Nominal pressure and torque for absolute tolerances.
     pub fn nominal_pressure(&self) -> f64 {
         1e5
-    }
-
-    pub fn nominal_torque(&self) -> f64 {
-        self.q * (self.params.pg_mean - self.params.p0).abs().max(1e5)
     }
 
     /// Position of the motor angle relative to the current zone: >= 0 inside.
@@ -330,4 +340,19 @@ impl Plant {
             ..Outputs::default()
         }
     }
+}
+
+fn nominal_torque(params: &Params, q: f64) -> f64 {
+    q * (params.pg_mean - params.p0).abs().max(1e5)
+}
+
+/// The shaft torque feeds the conveyor acceleration directly: twist and
+/// twist rate are held to a tenth of the motor's nominal torque.
+fn shaft_nominals(params: &Params, dof: Dof, q: f64, i_m2: f64) -> [f64; 2] {
+    if dof != Dof::Two {
+        return [1.0, 1.0];
+    }
+    let torque = 0.1 * nominal_torque(params, q);
+    let impedance = params.b_t + (params.k_t * i_m2).sqrt();
+    [torque / params.k_t, torque / impedance]
 }

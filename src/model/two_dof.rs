@@ -57,7 +57,7 @@ impl TwoDof {
         let m_z = plant.f_f * plant.i_const * sign;
         let dir = 0.5 * omega * omega * di_1;
         let domega = (plant.q * (p1 - p2) - p.b_d * omega - ratio.i3 * m_torz - dir + plant.hand_torque()) / i_1;
-        let dpsi_dot = (m_torz - m_z) / plant.i_m2;
+        let dpsi_dot = (m_torz - m_z) * plant.inverse_i_m2;
         let dtwist_rate = p.i13 * ratio.di3 * omega * omega + ratio.i3 * domega - dpsi_dot;
         Terms {
             ratio,
@@ -156,13 +156,9 @@ impl OdeSystem<6> for TwoDof {
     }
 
     fn nominal(&self) -> SVector<f64, 6> {
-        let plant = &self.plant;
-        let pressure = plant.nominal_pressure();
-        // The shaft torque feeds the conveyor acceleration directly: hold it
-        // to a tenth of the motor's nominal torque.
-        let torque = 0.1 * plant.nominal_torque();
-        let impedance = plant.params.b_t + (plant.params.k_t * plant.i_m2).sqrt();
-        Vector6::new(1.0, 1.0, torque / plant.params.k_t, torque / impedance, pressure, pressure)
+        let pressure = self.plant.nominal_pressure();
+        let [twist, twist_rate] = self.plant.shaft_nominals;
+        Vector6::new(1.0, 1.0, twist, twist_rate, pressure, pressure)
     }
 
     // The angle, the twist and the pressures each depend, besides on

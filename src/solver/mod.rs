@@ -122,11 +122,18 @@ fn error_norm<const N: usize>(
     nominal: &SVector<f64, N>,
     rtol: f64,
 ) -> f64 {
-    if !y1.iter().all(|v| v.is_finite()) {
+    if !all_finite(y1.as_slice()) {
         return f64::INFINITY;
     }
     let sum: f64 = (0..N).map(|i| (error[i] / (rtol * (nominal[i] + y0[i].abs().max(y1[i].abs())))).powi(2)).sum();
     (sum / N as f64).sqrt()
+}
+
+/// Whether every value is finite, as a sum of v·0 (0 for finite values, NaN
+/// otherwise): the element-wise test through nalgebra's iterators was a
+/// branch per element and cost a tenth of a Rosenbrock step.
+fn all_finite(values: &[f64]) -> bool {
+    values.iter().fold(0.0, |sum, v| sum + v * 0.0) == 0.0
 }
 
 /// Sets state components below the smallest normal number to zero. A state
@@ -136,7 +143,7 @@ fn error_norm<const N: usize>(
 /// 4-7x slower. The change is below 2.3e-308, and applied to every step, so
 /// results stay independent of the communication step.
 fn flush_subnormals<const N: usize>(y: &mut SVector<f64, N>) {
-    for v in y.iter_mut() {
+    for v in y.as_mut_slice() {
         if v.abs() < f64::MIN_POSITIVE {
             *v = 0.0;
         }

@@ -189,7 +189,10 @@ impl<const N: usize> Integrator<N> for Rodas4<N> {
         let linearization = Linearization { f0, jacobian, dfdt };
         self.stats.rhs_evaluations += 1;
         self.stats.jacobian_evaluations += 1;
-        if !f0.iter().chain(jacobian.iter()).chain(dfdt.iter()).all(|v| v.is_finite()) {
+        if !(super::all_finite(f0.as_slice())
+            && super::all_finite(jacobian.as_slice())
+            && super::all_finite(dfdt.as_slice()))
+        {
             return Err(SolverError::NonFiniteState { t: self.t });
         }
         let nominal = system.nominal();
@@ -329,14 +332,11 @@ impl<const N: usize> Rodas4<N> {
     ) -> Result<Attempt<N>, SolverError> {
         let (t, y) = (self.t, self.y);
         let Linearization { f0, jacobian, dfdt } = linearization;
-        let mut matrix = -jacobian;
-        for i in 0..N {
-            matrix[(i, i)] += 1.0 / (GAMMA * h);
-        }
         // A system that broke its declared structure is a model error; it
         // is reported as a singular matrix, and the tests would catch it.
         let m = S::DIAGONAL_STATES;
-        let lu = Lu::new(&matrix, &S::DIAGONAL_ORDER, m).ok_or(SolverError::SingularMatrix { t })?;
+        let lu =
+            Lu::new(1.0 / (GAMMA * h), jacobian, &S::DIAGONAL_ORDER, m).ok_or(SolverError::SingularMatrix { t })?;
         self.stats.lu_factorizations += 1;
         let solve = |rhs: SVector<f64, N>| -> Result<SVector<f64, N>, SolverError> {
             let mut k = lu.solve(rhs, m);
@@ -347,13 +347,14 @@ impl<const N: usize> Rodas4<N> {
             self.stats.rhs_evaluations += 1;
             system.rhs(t, y)
         };
+        // Each stage's right-hand side is added last: the terms from earlier
+        // stages are summed while it is being evaluated.
         let k1 = solve(f0 + dfdt * (h * D1))?;
-        let k2 = solve(rhs(t + C2 * h, &(y + k1 * A21)) + dfdt * (h * D2) + k1 * (C21 / h))?;
-        let k3 = solve(rhs(t + C3 * h, &(y + k1 * A31 + k2 * A32)) + dfdt * (h * D3) + (k1 * C31 + k2 * C32) / h)?;
+        let k2 = solve(rhs(t + C2 * h, &(y + k1 * A21)) + (dfdt * (h * D2) + k1 * (C21 / h)))?;
+        let k3 = solve(rhs(t + C3 * h, &(y + k1 * A31 + k2 * A32)) + (dfdt * (h * D3) + (k1 * C31 + k2 * C32) / h))?;
         let k4 = solve(
             rhs(t + C4 * h, &(y + k1 * A41 + k2 * A42 + k3 * A43))
-                + dfdt * (h * D4)
-                + (k1 * C41 + k2 * C42 + k3 * C43) / h,
+                + (dfdt * (h * D4) + (k1 * C41 + k2 * C42 + k3 * C43) / h),
         )?;
         let stage5 = y + k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54;
         let k5 = solve(rhs(t + h, &stage5) + (k1 * C51 + k2 * C52 + k3 * C53 + k4 * C54) / h)?;

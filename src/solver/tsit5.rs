@@ -160,7 +160,7 @@ impl<const N: usize> Integrator<N> for Tsit5<N> {
                 system.rhs(self.t, &self.y)
             }
         };
-        if !k1.iter().all(|v| v.is_finite()) {
+        if !super::all_finite(k1.as_slice()) {
             return Err(SolverError::NonFiniteState { t: self.t });
         }
         let nominal = system.nominal();
@@ -295,16 +295,20 @@ impl<const N: usize> Tsit5<N> {
     ) -> Attempt<N> {
         let (t, y) = (self.t, self.y);
         self.stats.rhs_evaluations += 6;
+        // Stage states as y + Σ k_j·(h·a_ij) from the left: each waits on its
+        // last derivative for one multiply-add only.
         let k2 = system.rhs(t + C2 * h, &(y + k1 * (h * A21)));
-        let k3 = system.rhs(t + C3 * h, &(y + (k1 * A31 + k2 * A32) * h));
-        let k4 = system.rhs(t + C4 * h, &(y + (k1 * A41 + k2 * A42 + k3 * A43) * h));
-        let k5 = system.rhs(t + C5 * h, &(y + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * h));
-        let k6 = system.rhs(t + h, &(y + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * h));
-        let y_new = y + (k1 * A71 + k2 * A72 + k3 * A73 + k4 * A74 + k5 * A75 + k6 * A76) * h;
+        let k3 = system.rhs(t + C3 * h, &(y + k1 * (h * A31) + k2 * (h * A32)));
+        let k4 = system.rhs(t + C4 * h, &(y + k1 * (h * A41) + k2 * (h * A42) + k3 * (h * A43)));
+        let k5 = system.rhs(t + C5 * h, &(y + k1 * (h * A51) + k2 * (h * A52) + k3 * (h * A53) + k4 * (h * A54)));
+        let k6 = system
+            .rhs(t + h, &(y + k1 * (h * A61) + k2 * (h * A62) + k3 * (h * A63) + k4 * (h * A64) + k5 * (h * A65)));
+        let y_new =
+            y + k1 * (h * A71) + k2 * (h * A72) + k3 * (h * A73) + k4 * (h * A74) + k5 * (h * A75) + k6 * (h * A76);
         let k7 = system.rhs(t + h, &y_new);
         let error = (k1 * E1 + k2 * E2 + k3 * E3 + k4 * E4 + k5 * E5 + k6 * E6 + k7 * E7) * h;
         let err = super::error_norm(&error, &y, &y_new, nominal, self.rtol * TOLERANCE_SHARE);
-        let finite = k7.iter().all(|v| v.is_finite());
+        let finite = super::all_finite(k7.as_slice());
         let k = [*k1, k2, k3, k4, k5, k6, k7];
         let theta_coefficient =
             |p: usize| k.iter().zip(&R).fold(SVector::zeros(), |sum, (ki, r)| sum + ki * (r[p] * h));
