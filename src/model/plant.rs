@@ -356,3 +356,38 @@ fn shaft_nominals(params: &Params, dof: Dof, q: f64, i_m2: f64) -> [f64; 2] {
     let impedance = params.b_t + (params.k_t * i_m2).sqrt();
     [torque / params.k_t, torque / impedance]
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::variables::start_params;
+
+    #[test]
+    fn friction_sign_is_libms_tanh_to_the_last_bit_on_both_sides_of_its_short_cut() {
+        let plant = Plant::new(start_params().0, Dof::One).unwrap();
+        let v_eps = plant.params.v_eps;
+        // Around the short-cut at 20 v_eps, and far into and out of the band.
+        let mut ratios: Vec<f64> = (0..=4000).map(|i| 19.0 + f64::from(i) * 5e-4).collect();
+        ratios.extend([
+            0.0,
+            1e-9,
+            0.3,
+            0.55,
+            1.0,
+            5.0,
+            19.999_999_999_999_996,
+            20.0,
+            20.000_000_000_000_004,
+            1e3,
+            1e300,
+        ]);
+        for ratio in ratios {
+            for x in [ratio, -ratio] {
+                let (sign, slope) = plant.friction_sign(x * v_eps);
+                let expected = libm::tanh(x * v_eps * (1.0 / v_eps));
+                assert_eq!(sign.to_bits(), expected.to_bits(), "tanh at v/v_eps = {x}");
+                assert_eq!(slope, (1.0 - expected * expected) * (1.0 / v_eps), "slope at v/v_eps = {x}");
+            }
+        }
+    }
+}

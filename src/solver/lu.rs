@@ -208,6 +208,13 @@ mod tests {
         assert!((solved - x).amax() < 1e-14);
         let singular = Matrix3::new(1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 0.0, 0.0, 1.0);
         assert!(Lu::new(0.0, &-singular, &[0, 1, 2], 0).is_none());
+        // A 2×2 trailing block is inverted outright; a singular one is refused.
+        let singular = nalgebra::Matrix2::new(1.0, 2.0, 2.0, 4.0);
+        assert!(Lu::new(0.0, &-singular, &[0, 1], 0).is_none());
+        let a = nalgebra::Matrix2::new(1e-3, 2.0, 3.0, 4.0);
+        let x = nalgebra::Vector2::new(-1.5, 0.25);
+        let solved = Lu::new(0.0, &-a, &[1, 0], 0).unwrap().solve(a * x, 0);
+        assert!((solved - x).amax() < 1e-14);
     }
 
     #[test]

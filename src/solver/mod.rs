@@ -219,3 +219,22 @@ fn read_vector<const N: usize>(r: &mut Reader, what: &str) -> Result<SVector<f64
     }
     Ok(v)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn all_finite_finds_every_kind_of_non_finite_value_anywhere() {
+        let finite = [0.0, -0.0, 1e308, -1e308, 5e-324, 1.0];
+        assert!(all_finite(&finite));
+        assert!(all_finite(&[]));
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            for position in 0..finite.len() {
+                let mut values = finite;
+                values[position] = bad;
+                assert!(!all_finite(&values), "{bad} at {position}");
+            }
+        }
+    }
+}
