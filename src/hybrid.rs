@@ -184,9 +184,7 @@ impl Hybrid {
         nominal[P1] = pressure;
         nominal[P2] = pressure;
         if self.plant.dof == Dof::Two {
-            let n = TwoDof { plant: self.plant, mode: self.mode }.nominal();
-            nominal[TWIST] = n[2];
-            nominal[TWIST_RATE] = n[3];
+            [nominal[TWIST], nominal[TWIST_RATE]] = self.plant.shaft_nominals;
         }
         nominal
     }

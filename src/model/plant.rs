@@ -291,7 +291,7 @@ impl Plant {
         (sign, (1.0 - sign * sign) * self.inverse_v_eps)
     }
 
-    /// Nominal pressure and torque for absolute tolerances.
+    /// Nominal pressure for absolute tolerances.
     pub fn nominal_pressure(&self) -> f64 {
         1e5
     }

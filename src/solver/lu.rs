@@ -1,7 +1,7 @@
-//! LU factorization with partial pivoting for small fixed-size matrices
-//! (nalgebra's generic LU needs type-level sizes that const generics cannot
-//! name), which eliminates first the states that the system declares to meet
-//! each other only on the diagonal.
+//! LU factorization for small fixed-size matrices (nalgebra's generic LU
+//! needs type-level sizes that const generics cannot name), which eliminates
+//! first the states that the system declares to meet each other only on the
+//! diagonal; partial pivoting for the rest, or its inverse when it is 2×2.
 
 use nalgebra::{SMatrix, SVector};
 
