@@ -11,9 +11,9 @@
 
 pub mod model_exchange;
 
-use crate::hybrid::{Hybrid, States, NX, NZ};
+use crate::hybrid::{Hybrid, States, NZ};
 use crate::model::{Dof, Inputs, Outputs, Params, Plant};
-use crate::simulation::{Event, Simulation};
+use crate::simulation::{Event, Simulation, SimulationError};
 use crate::state::{self, SavedState};
 use crate::variables::{
     slot, start_inputs, start_params, Causality, Kind, Slot, Var, Variability, DEFAULT_TOLERANCE, LOG_CATEGORIES,
@@ -186,6 +186,7 @@ impl Call {
         }
     }
 
+    #[inline]
     fn allowed_in(self, interface: Interface) -> Phases {
         match (self.allowed_in_both(), interface) {
             (Some(phases), _) => phases,
@@ -196,6 +197,7 @@ impl Call {
 
     /// Calls whose phases are the same in every table (both interfaces, both
     /// standards).
+    #[inline]
     pub(crate) fn allowed_in_both(self) -> Option<Phases> {
         Some(match self {
             Call::SetDebugLogging | Call::Reset => ALIVE,
@@ -213,6 +215,7 @@ impl Call {
 
     /// The Model Exchange table (FMI 2.0 §3.2.3) beyond the common calls; 0
     /// for Co-Simulation calls.
+    #[inline]
     fn allowed_in_model_exchange(self) -> Phases {
         match self {
             Call::Terminate => EVENT | CONTINUOUS,
@@ -239,6 +242,7 @@ impl Call {
 
     /// The Co-Simulation table (FMI 2.0 §4.2.4) beyond the common calls; 0
     /// for Model Exchange calls.
+    #[inline]
     fn allowed_in_co_simulation(self) -> Phases {
         match self {
             Call::Terminate => STEP_COMPLETE | STEP_FAILED,
@@ -349,6 +353,9 @@ struct StateValues {
     dx: States,
     z: [f64; NZ],
 }
+
+/// `get` computes the outputs and state values before a reader needs them.
+const COMPUTED: &str = "computed by `get` before the read";
 
 impl std::fmt::Debug for Instance {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -463,25 +470,34 @@ impl Instance {
     }
 
     /// Checks the call against the phase table of the instance's interface.
+    #[inline]
     pub fn check(&mut self, call: Call) -> CallResult<()> {
         if self.state.standard == Standard::Fmi3 {
             // The FMI 3.0 shell checked its own table before it called in.
             return Ok(());
         }
-        let interface = self.state.interface;
-        if call.allowed_in(interface) & self.state.phase.bit() != 0 {
+        if call.allowed_in(self.state.interface) & self.state.phase.bit() != 0 {
             return Ok(());
         }
+        Err(self.refuse(call))
+    }
+
+    /// Logs why `call` is not allowed now and moves to the Error state
+    /// (unless Fatal). Out of line: the calls that pass pay nothing for it.
+    #[cold]
+    #[inline(never)]
+    fn refuse(&mut self, call: Call) -> Status {
+        let interface = self.state.interface;
         let phase = self.state.phase;
         if !call.belongs_to(interface) {
             let message = format!("not a function of {}; this instance was instantiated for it", interface.name());
-            return Err(self.fail(call, &message));
+            return self.fail(call, &message);
         }
         if phase == Phase::Fatal {
             self.log(Status::Error, Category::Error, &format!("{}: the instance is in the Fatal state", call.name()));
-            return Err(Status::Error);
+            return Status::Error;
         }
-        Err(self.fail(call, &format!("illegal call sequence: not allowed in the {phase:?} state")))
+        self.fail(call, &format!("illegal call sequence: not allowed in the {phase:?} state"))
     }
 
     pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> CallResult<()> {
@@ -611,14 +627,21 @@ impl Instance {
     }
 
     fn lookup(&mut self, call: Call, vr: u32, kind: Kind) -> CallResult<Var> {
-        let Some(var) = Var::from_vr(vr) else {
-            return Err(self.fail(call, &format!("unknown value reference {vr}")));
-        };
-        let info = var.info();
-        if info.kind != kind {
-            return Err(self.fail(call, &format!("{} is {:?}, not {kind:?}", Self::describe(var), info.kind)));
+        match Var::from_vr(vr) {
+            Some(var) if var.info().kind == kind => Ok(var),
+            _ => Err(self.refuse_vr(call, vr, kind)),
         }
-        Ok(var)
+    }
+
+    /// Logs why `vr` is not a variable of `kind`.
+    #[cold]
+    #[inline(never)]
+    fn refuse_vr(&mut self, call: Call, vr: u32, kind: Kind) -> Status {
+        let message = match Var::from_vr(vr) {
+            None => format!("unknown value reference {vr}"),
+            Some(var) => format!("{} is {:?}, not {kind:?}", Self::describe(var), var.info().kind),
+        };
+        self.fail(call, &message)
     }
 
     /// Outputs at the current time (at the start state before initialization).
@@ -660,10 +683,10 @@ impl Instance {
         kind: Kind,
         vrs: &[u32],
         values: &mut [T],
-        read: fn(Slot, &Snapshot, &Outputs, &StateValues) -> T,
+        read: fn(Slot, &Snapshot, Option<&Outputs>, Option<&StateValues>) -> T,
     ) -> CallResult<()> {
         self.check(call)?;
-        let mut outputs: Option<Outputs> = None;
+        // The outputs are computed once, into the cache, on the first one asked for.
         let mut states: Option<StateValues> = None;
         for (vr, value) in vrs.iter().zip(values.iter_mut()) {
             let var = self.lookup(call, *vr, kind)?;
@@ -673,31 +696,24 @@ impl Instance {
             {
                 match self.state_values() {
                     Ok(values) => states = Some(values),
-                    Err(reason) => {
-                        return Err(self.fail(call, &format!("cannot compute {}: {reason}", Self::describe(var))))
-                    }
+                    Err(reason) => return Err(self.cannot_compute(call, var, &reason)),
                 }
             }
-            if matches!(slot, Slot::RealOutput(_) | Slot::Engaged | Slot::Passes) && outputs.is_none() {
-                match self.cached_outputs.map_or_else(|| self.outputs(), Ok) {
-                    Ok(o) => {
-                        outputs = Some(o);
-                        self.cached_outputs = Some(o);
-                    }
-                    Err(reason) => {
-                        return Err(self.fail(call, &format!("cannot compute {}: {reason}", Self::describe(var))))
-                    }
+            if matches!(slot, Slot::RealOutput(_) | Slot::Engaged | Slot::Passes) && self.cached_outputs.is_none() {
+                match self.outputs() {
+                    Ok(o) => self.cached_outputs = Some(o),
+                    Err(reason) => return Err(self.cannot_compute(call, var, &reason)),
                 }
             }
-            let no_states = StateValues { t: 0.0, x: [0.0; NX], dx: [0.0; NX], z: [0.0; NZ] };
-            *value = read(
-                slot,
-                &self.state,
-                outputs.as_ref().unwrap_or(&Outputs::default()),
-                states.as_ref().unwrap_or(&no_states),
-            );
+            *value = read(slot, &self.state, self.cached_outputs.as_ref(), states.as_ref());
         }
         Ok(())
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn cannot_compute(&mut self, call: Call, var: Var, reason: &str) -> Status {
+        self.fail(call, &format!("cannot compute {}: {reason}", Self::describe(var)))
     }
 
     pub fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> CallResult<()> {
@@ -706,11 +722,11 @@ impl Instance {
             Slot::Calculated(compute) => compute(&state.params),
             Slot::ValveCommand => state.inputs.valve_command,
             Slot::Input(field) => *field(&mut state.inputs.clone()),
-            Slot::RealOutput(read) => read(outputs),
-            Slot::State(i) => states.x[i],
-            Slot::Derivative(i) => states.dx[i],
-            Slot::EventIndicator(i) => states.z[i],
-            Slot::Time => states.t,
+            Slot::RealOutput(read) => read(outputs.expect(COMPUTED)),
+            Slot::State(i) => states.expect(COMPUTED).x[i],
+            Slot::Derivative(i) => states.expect(COMPUTED).dx[i],
+            Slot::EventIndicator(i) => states.expect(COMPUTED).z[i],
+            Slot::Time => states.expect(COMPUTED).t,
             _ => unreachable!("kinds are checked by lookup"),
         })
     }
@@ -719,14 +735,14 @@ impl Instance {
         self.get(Call::GetInteger, Kind::Integer, vrs, values, |slot, state, outputs, _| match slot {
             Slot::Dof => state.dof,
             Slot::IntegerParameter(field) => *field(&mut state.params.clone()),
-            Slot::Passes => outputs.passes.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32,
+            Slot::Passes => outputs.expect(COMPUTED).passes.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32,
             _ => unreachable!("kinds are checked by lookup"),
         })
     }
 
     pub fn get_boolean(&mut self, vrs: &[u32], values: &mut [bool]) -> CallResult<()> {
         self.get(Call::GetBoolean, Kind::Boolean, vrs, values, |slot, _, outputs, _| match slot {
-            Slot::Engaged => outputs.engaged,
+            Slot::Engaged => outputs.expect(COMPUTED).engaged,
             _ => unreachable!("kinds are checked by lookup"),
         })
     }
@@ -866,42 +882,62 @@ impl Instance {
 
     /// The co-simulation step from `current` to `current + step`; with
     /// `stop_at_event` it ends early at the first event on the way. Returns
-    /// the time reached.
+    /// the time reached. Logging and failures are out of line: a master that
+    /// steps at 1 ms calls this thousands of times per integrator step.
     pub fn do_step(&mut self, current: f64, step: f64, stop_at_event: bool) -> CallResult<f64> {
         let call = Call::DoStep;
         self.check(call)?;
         self.cached_outputs = None;
-        let Some(simulation) = self.state.simulation.as_ref() else {
+        let Some(now) = self.state.simulation.as_ref().map(Simulation::time) else {
             return Err(self.fail(call, "no simulation (internal state error)"));
         };
-        let now = simulation.time();
-        if !(step.is_finite() && step > 0.0) {
-            return Err(self.fail(call, &format!("communicationStepSize = {step} must be finite and > 0")));
-        }
         // Masters accumulate t += h in floating point; accept their rounding.
-        if !current.is_finite() || (current - now).abs() > 1e-9 * now.abs().max(1.0) {
-            return Err(
-                self.fail(call, &format!("currentCommunicationPoint = {current} is not the instance's time {now}"))
-            );
+        let on_time = current.is_finite() && (current - now).abs() <= 1e-9 * now.abs().max(1.0);
+        if !(step.is_finite() && step > 0.0 && on_time) {
+            return Err(self.refuse_step(current, step, now));
         }
         let target = current + step;
+        let result = if self.category_on(Category::Events) || self.category_on(Category::SolverStatistics) {
+            self.advance_logged(target, stop_at_event)
+        } else {
+            let simulation = self.state.simulation.as_mut().expect("checked above");
+            advance(simulation, target, stop_at_event, &mut |_| {})
+        };
+        match result {
+            Ok(reached) => {
+                self.state.last_successful_time = reached;
+                Ok(reached)
+            }
+            Err(error) => Err(self.step_failed(current, target, error)),
+        }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn refuse_step(&mut self, current: f64, step: f64, now: f64) -> Status {
+        let message = if !(step.is_finite() && step > 0.0) {
+            format!("communicationStepSize = {step} must be finite and > 0")
+        } else {
+            format!("currentCommunicationPoint = {current} is not the instance's time {now}")
+        };
+        self.fail(Call::DoStep, &message)
+    }
+
+    /// [`advance`], logging the events on the way and the solver's work.
+    #[inline(never)]
+    fn advance_logged(&mut self, target: f64, stop_at_event: bool) -> Result<f64, SimulationError> {
         let log_events = self.category_on(Category::Events);
         let mut events: Vec<Event> = Vec::new();
-        let simulation = self.state.simulation.as_mut().expect("checked above");
-        let mut on_event = |event| {
+        let simulation = self.state.simulation.as_mut().expect("checked by the caller");
+        let result = advance(simulation, target, stop_at_event, &mut |event| {
             if log_events {
                 events.push(event);
             }
-        };
-        let result = if stop_at_event {
-            simulation.advance_to_event(target, &mut on_event)
-        } else {
-            simulation.advance_to(target, &mut on_event).map(|()| target)
-        };
+        });
         for event in events {
             self.log(Status::Ok, Category::Events, &describe_event(event));
         }
-        let simulation = self.state.simulation.as_ref().expect("checked above");
+        let simulation = self.state.simulation.as_ref().expect("checked by the caller");
         if self.category_on(Category::SolverStatistics) {
             let stats = simulation.stats();
             self.log(
@@ -919,26 +955,25 @@ impl Instance {
                 ),
             );
         }
-        match result {
-            Ok(reached) => {
-                self.state.last_successful_time = reached;
-                Ok(reached)
-            }
-            Err(error) => {
-                self.state.last_successful_time = simulation.time();
-                self.log(
-                    Status::Discard,
-                    Category::Error,
-                    &format!(
-                        "{}: the step from {current} to {target} failed: {error}; the last successful time is {}. Restore a saved state to go on.",
-                        self.call_name(call),
-                        self.state.last_successful_time
-                    ),
-                );
-                self.state.phase = Phase::StepFailed;
-                Err(Status::Discard)
-            }
-        }
+        result
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn step_failed(&mut self, current: f64, target: f64, error: SimulationError) -> Status {
+        let simulation = self.state.simulation.as_ref().expect("checked by the caller");
+        self.state.last_successful_time = simulation.time();
+        self.log(
+            Status::Discard,
+            Category::Error,
+            &format!(
+                "{}: the step from {current} to {target} failed: {error}; the last successful time is {}. Restore a saved state to go on.",
+                self.call_name(Call::DoStep),
+                self.state.last_successful_time
+            ),
+        );
+        self.state.phase = Phase::StepFailed;
+        Status::Discard
     }
 
     /// d/dt of continuous outputs at the communication time (order 1 only),
@@ -1071,5 +1106,20 @@ fn describe_event(event: Event) -> String {
         Event::ValveCrossesCentre { t, backward: false } => {
             format!("t = {t:.9} s: the spool passes the centre, the supply now feeds line 1 (forwards)")
         }
+    }
+}
+
+/// Advances to `target`, or to the first event on the way with
+/// `stop_at_event`; returns the time reached.
+fn advance(
+    simulation: &mut Simulation,
+    target: f64,
+    stop_at_event: bool,
+    on_event: &mut dyn FnMut(Event),
+) -> Result<f64, SimulationError> {
+    if stop_at_event {
+        simulation.advance_to_event(target, on_event)
+    } else {
+        simulation.advance_to(target, on_event).map(|()| target)
     }
 }

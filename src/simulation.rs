@@ -295,6 +295,7 @@ impl Simulation {
         self.advance(t_end, true, on_event)
     }
 
+    #[inline]
     fn advance(
         &mut self,
         t_end: f64,
@@ -305,6 +306,22 @@ impl Simulation {
             self.t = self.last_event;
             return Ok(self.t);
         }
+        // Inside the last step (communication steps shorter than the
+        // integrator's): nothing to integrate.
+        if t_end <= self.integrator_time() {
+            self.t = t_end;
+            return Ok(t_end);
+        }
+        self.integrate_to(t_end, stop_at_event, on_event)
+    }
+
+    #[inline(never)]
+    fn integrate_to(
+        &mut self,
+        t_end: f64,
+        stop_at_event: bool,
+        on_event: &mut dyn FnMut(Event),
+    ) -> Result<f64, SimulationError> {
         let mut last_event = self.last_event;
         let result = each_variant!(&mut self.variant, run => run.advance_to(t_end, stop_at_event, &mut |event| {
             last_event = event.time();

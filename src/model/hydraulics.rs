@@ -1,6 +1,8 @@
 //! Hydraulic circuit (paper eqs. 13–18), the reversible distributor spool
 //! and the source's flow limit (model documentation §2.5, §2.8).
 
+use std::f64::consts::TAU;
+
 use super::{Inputs, Params};
 
 /// Flow through an orifice of resistance `r` at pressure drop `dp`,
@@ -61,8 +63,21 @@ pub fn flow_limit(q: f64, q_max: f64) -> (f64, f64) {
 /// Supply pressure pG(t) = pG_mean + ripple, and its time derivative (eq. 18).
 #[inline(always)]
 pub fn supply_pressure(params: &Params, pg_mean: f64, t: f64) -> (f64, f64) {
-    let (sin, cos) = libm::sincos(params.pg_omega * t);
+    let (sin, cos) = libm::sincos(ripple_phase(params.pg_omega, t));
     (pg_mean + params.pg_amp * sin, params.pg_amp * params.pg_omega * cos)
+}
+
+/// ω·t reduced to [−π, π] by whole periods, counted in cycles: libm's own
+/// reduction of ω·t grows dearer with the phase (at 15 Hz about ten times
+/// dearer after 17 000 s), and the cycle count carries the same rounding.
+#[inline(always)]
+fn ripple_phase(omega: f64, t: f64) -> f64 {
+    // Round to the nearest whole cycle by the 1.5·2^52 trick: exact below
+    // 2^51 cycles, so plain arithmetic and the same on every platform.
+    const SHIFTER: f64 = 6_755_399_441_055_744.0;
+    let cycles = omega * (1.0 / TAU) * t;
+    let whole = (cycles + SHIFTER) - SHIFTER;
+    (cycles - whole) * TAU
 }
 
 /// Which way the distributor connects the motor lines during one segment.
@@ -224,6 +239,26 @@ pub fn distributor(params: &Params, inputs: &Inputs, valve: &Valve, t: f64, p1: 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn ripple_phase_is_the_phase_modulo_whole_periods() {
+        let omega = 2.0 * std::f64::consts::PI * 15.0;
+        for t in [0.0, 1e-3, 0.0333, 0.5, 3.7, 61.0, 1234.567, 2e4, 3.6e5] {
+            let phase = ripple_phase(omega, t);
+            assert!(phase.abs() <= std::f64::consts::PI, "t = {t}: {phase}");
+            // Against the unreduced phase: both carry a rounding of ω·t's size.
+            let (sin, cos) = libm::sincos(omega * t);
+            let tolerance = 8.0 * f64::EPSILON * (omega * t).max(1.0);
+            assert!((libm::sin(phase) - sin).abs() < tolerance, "t = {t}");
+            assert!((libm::cos(phase) - cos).abs() < tolerance, "t = {t}");
+        }
+        // Half a period on: the opposite sign.
+        let period = TAU / omega;
+        for t in [0.01, 2.0, 3000.0] {
+            let (a, b) = (ripple_phase(omega, t), ripple_phase(omega, t + period / 2.0));
+            assert!((libm::sin(a) + libm::sin(b)).abs() < 1e-9, "t = {t}");
+        }
+    }
 
     #[test]
     fn orifice_is_continuous_with_continuous_slope_and_matches_the_square_root() {

@@ -112,10 +112,12 @@ fn plan_step(t: f64, t_limit: f64, proposal: f64, max_step: f64) -> Result<(f64,
     Ok((h, false))
 }
 
-/// Weighted RMS norm of a local error estimate: each component against
-/// rtol·(nominal + the larger magnitude at the step's ends). Infinite when the
-/// new state is not finite, so the step is rejected.
-fn error_norm<const N: usize>(
+/// Square of the weighted RMS norm of a local error estimate: each component
+/// against rtol·(nominal + the larger magnitude at the step's ends). Infinite
+/// when the new state is not finite, so the step is rejected. The square: the
+/// controllers take its power directly, keeping a square root off the path
+/// from one step to the next.
+fn error_norm_squared<const N: usize>(
     error: &SVector<f64, N>,
     y0: &SVector<f64, N>,
     y1: &SVector<f64, N>,
@@ -126,7 +128,7 @@ fn error_norm<const N: usize>(
         return f64::INFINITY;
     }
     let sum: f64 = (0..N).map(|i| (error[i] / (rtol * (nominal[i] + y0[i].abs().max(y1[i].abs())))).powi(2)).sum();
-    (sum / N as f64).sqrt()
+    sum / N as f64
 }
 
 /// Whether every value is finite, as a sum of v·0 (0 for finite values, NaN

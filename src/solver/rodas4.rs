@@ -125,7 +125,8 @@ struct Linearization<const N: usize> {
 
 struct Attempt<const N: usize> {
     y: SVector<f64, N>,
-    err: f64,
+    /// Square of the error norm.
+    err2: f64,
     dense: Dense<N>,
 }
 
@@ -201,30 +202,31 @@ impl<const N: usize> Integrator<N> for Rodas4<N> {
         loop {
             let (h, lands) = super::plan_step(self.t, t_limit, self.h_next, max_step)?;
             let attempt = self.attempt(system, &linearization, h, &nominal)?;
-            let err = attempt.err;
-            if err <= 1.0 {
-                let factor = if self.h_previous > 0.0 && self.err_previous > 0.0 {
-                    super::power::power2(err, PI_EXPONENT, self.err_previous, -PI_BETA) / SAFETY
+            let err2 = attempt.err2;
+            if err2 <= 1.0 {
+                // h·SAFETY·err^-PI_EXPONENT·err_previous^PI_BETA, from err² directly.
+                let growth = if self.h_previous > 0.0 && self.err_previous > 0.0 {
+                    super::power::power2(err2, -0.5 * PI_EXPONENT, self.err_previous, PI_BETA) * SAFETY
                 } else {
-                    err.sqrt().sqrt() / SAFETY
+                    SAFETY / err2.sqrt().sqrt().sqrt()
                 }
-                .clamp(1.0 / MAX_FACTOR, 1.0 / MIN_FACTOR);
-                let mut h_new = h / factor;
+                .clamp(MIN_FACTOR, MAX_FACTOR);
+                let mut h_new = h * growth;
                 if rejected {
                     h_new = h_new.min(h);
                 }
                 // A step cut short by the limit says little about the next one.
                 self.h_next = if lands { h_new.max(self.h_next) } else { h_new };
                 self.h_previous = h;
-                self.err_previous = err.max(1e-4);
+                self.err_previous = err2.sqrt().max(1e-4);
                 self.stats.accepted_steps += 1;
                 let t_end = if lands { t_limit } else { self.t + h };
                 return self.accept(system, attempt, t_end, &linearization, &nominal);
             }
             self.stats.rejected_steps += 1;
             rejected = true;
-            let factor = (err.sqrt().sqrt() / SAFETY).clamp(1.0, 1.0 / MIN_FACTOR);
-            self.h_next = if err.is_finite() { h / factor } else { h * MIN_FACTOR };
+            let factor = (err2.sqrt().sqrt().sqrt() / SAFETY).clamp(1.0, 1.0 / MIN_FACTOR);
+            self.h_next = if err2.is_finite() { h / factor } else { h * MIN_FACTOR };
             if self.h_next < super::min_step(self.t) {
                 return Err(SolverError::StepSizeUnderflow { t: self.t, h: self.h_next });
             }
@@ -361,10 +363,10 @@ impl<const N: usize> Rodas4<N> {
         let stage6 = stage5 + k5;
         let k6 = solve(rhs(t + h, &stage6) + (k1 * C61 + k2 * C62 + k3 * C63 + k4 * C64 + k5 * C65) / h)?;
         let y_new = stage6 + k6;
-        let err = super::error_norm(&k6, &y, &y_new, nominal, self.rtol);
+        let err2 = super::error_norm_squared(&k6, &y, &y_new, nominal, self.rtol);
         Ok(Attempt {
             y: y_new,
-            err,
+            err2,
             dense: Dense {
                 t0: t,
                 h,

@@ -102,7 +102,8 @@ pub struct Tsit5<const N: usize> {
 struct Attempt<const N: usize> {
     y: SVector<f64, N>,
     derivative: SVector<f64, N>,
-    err: f64,
+    /// Square of the error norm.
+    err2: f64,
     dense: Dense<N>,
 }
 
@@ -169,16 +170,17 @@ impl<const N: usize> Integrator<N> for Tsit5<N> {
         loop {
             let (h, lands) = super::plan_step(self.t, t_limit, self.h_next, max_step)?;
             let attempt = self.attempt(system, &k1, h, &nominal);
-            let err = attempt.err;
-            if err <= 1.0 {
-                let factor = (power2(err, EXPONENT, self.err_previous, -BETA) / SAFETY)
-                    .clamp(1.0 / MAX_FACTOR, 1.0 / MIN_FACTOR);
-                let mut h_new = h / factor;
+            let err2 = attempt.err2;
+            if err2 <= 1.0 {
+                // h·SAFETY·err^-EXPONENT·err_previous^BETA, from err² directly.
+                let growth =
+                    (power2(err2, -0.5 * EXPONENT, self.err_previous, BETA) * SAFETY).clamp(MIN_FACTOR, MAX_FACTOR);
+                let mut h_new = h * growth;
                 if rejected {
                     h_new = h_new.min(h);
                 }
                 self.h_next = if lands { h_new.max(self.h_next) } else { h_new };
-                self.err_previous = err.max(1e-4);
+                self.err_previous = err2.sqrt().max(1e-4);
                 self.stats.accepted_steps += 1;
                 let t_end = if lands { t_limit } else { self.t + h };
                 return Ok(self.accept(system, attempt, t_end, &k1, &nominal));
@@ -186,7 +188,7 @@ impl<const N: usize> Integrator<N> for Tsit5<N> {
             self.stats.rejected_steps += 1;
             rejected = true;
             self.h_next =
-                if err.is_finite() { h / (power(err, 0.2) / SAFETY).min(1.0 / MIN_FACTOR) } else { h * MIN_FACTOR };
+                if err2.is_finite() { h / (power(err2, 0.1) / SAFETY).min(1.0 / MIN_FACTOR) } else { h * MIN_FACTOR };
             if self.h_next < super::min_step(self.t) {
                 return Err(SolverError::StepSizeUnderflow { t: self.t, h: self.h_next });
             }
@@ -307,7 +309,7 @@ impl<const N: usize> Tsit5<N> {
             y + k1 * (h * A71) + k2 * (h * A72) + k3 * (h * A73) + k4 * (h * A74) + k5 * (h * A75) + k6 * (h * A76);
         let k7 = system.rhs(t + h, &y_new);
         let error = (k1 * E1 + k2 * E2 + k3 * E3 + k4 * E4 + k5 * E5 + k6 * E6 + k7 * E7) * h;
-        let err = super::error_norm(&error, &y, &y_new, nominal, self.rtol * TOLERANCE_SHARE);
+        let err2 = super::error_norm_squared(&error, &y, &y_new, nominal, self.rtol * TOLERANCE_SHARE);
         let finite = super::all_finite(k7.as_slice());
         let k = [*k1, k2, k3, k4, k5, k6, k7];
         let theta_coefficient =
@@ -315,7 +317,7 @@ impl<const N: usize> Tsit5<N> {
         Attempt {
             y: y_new,
             derivative: k7,
-            err: if finite { err } else { f64::INFINITY },
+            err2: if finite { err2 } else { f64::INFINITY },
             dense: Dense {
                 t0: t,
                 h,
