@@ -101,6 +101,24 @@ fn work(dof: Dof) -> Stats {
     simulation.stats()
 }
 
+/// Seconds for the scenario in-process, in one call: the same steps as
+/// through the C API (the integrator's steps do not depend on the
+/// communication points), without the 4000 doStep calls.
+fn in_process(dof: Dof) -> f64 {
+    median(
+        (0..REPEATS)
+            .map(|_| {
+                let mut simulation = Simulation::new(Plant::new(full_dirty(), dof).unwrap(), 0.0, 1e-6, 1.0);
+                let start = Instant::now();
+                simulation.advance_to(black_box(T_END), &mut |_| {}).unwrap();
+                let elapsed = start.elapsed().as_secs_f64();
+                black_box(simulation.time());
+                elapsed
+            })
+            .collect(),
+    )
+}
+
 /// Nanoseconds per right-hand side, over the scenario's trajectory. Each
 /// evaluation's input depends on the previous one's result (times zero), as
 /// in an integrator's stages: independent calls would overlap in the CPU and
@@ -175,4 +193,15 @@ fn main() {
     row("one RHS evaluation [ns]", &|d| format!("{:.1}", rhs_ns[d as usize - 1]));
     row("floor = RHS evaluations × cost [ms]", &|d| format!("{:.3}", floor(d) * 1e3));
     row("measured (h = 1e-3) / floor", &|d| format!("{:.2}", measured[d as usize - 1] / floor(d)));
+    // Where the measured time goes: the right-hand sides (the floor), the
+    // method's own work (stage arithmetic, step-size control, dense output,
+    // events; for dof 2 also Jacobians, LUs and solves) and the 4000 doStep
+    // calls through the C API.
+    let engine = [1, 2].map(|d| in_process(dof_of(d)));
+    row("4 s in-process, one call, same steps [ms]", &|d| format!("{:.3}", engine[d as usize - 1] * 1e3));
+    row("of measured: RHS / method's own work / doStep calls [%]", &|d| {
+        let (total, engine, floor) = (measured[d as usize - 1], engine[d as usize - 1], floor(d));
+        let share = |x: f64| 100.0 * x / total;
+        format!("{:.0} / {:.0} / {:.0}", share(floor), share(engine - floor), share(total - engine))
+    });
 }
