@@ -315,6 +315,7 @@ impl Simulation {
         self.integrate_to(t_end, stop_at_event, on_event)
     }
 
+    /// Steps the integrator on to t_end, handling the events on the way.
     #[inline(never)]
     fn integrate_to(
         &mut self,
