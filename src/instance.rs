@@ -1,7 +1,8 @@
-//! One FMU instance in safe Rust: the FMI 2.0 state machines of both
-//! interfaces (which call is allowed in which phase, one table each),
-//! getters and setters by value reference, the co-simulation step, saved
-//! states, and logging. The Model Exchange calls are in [`model_exchange`].
+//! One FMU instance in safe Rust: getters and setters by value reference,
+//! saved states, logging, and the check of every call against the FMI 2.0
+//! state machine of its interface (the tables are in `calls`). The
+//! Co-Simulation calls are in `co_simulation`, the Model Exchange calls in
+//! [`model_exchange`].
 //! The `extern "C"` layer in `ffi` only converts pointers and calls in here.
 //!
 //! The FMI 3.0 shell ([`crate::fmi3`]) drives the same instance for
@@ -9,11 +10,18 @@
 //! saved states, logging); it checks its own state machine table first, so
 //! an FMI 3.0 instance skips the FMI 2.0 table here.
 
+mod calls;
+mod co_simulation;
 pub mod model_exchange;
+
+pub use calls::{Call, Phase};
+pub(crate) use calls::{
+    Phases, ALIVE, CONTINUOUS, ERROR, EVENT, INITIALIZATION, INSTANTIATED, STEP_COMPLETE, STEP_FAILED, TERMINATED,
+};
 
 use crate::hybrid::{Hybrid, States, NZ};
 use crate::model::{Dof, Inputs, Outputs, Params, Plant};
-use crate::simulation::{Event, Simulation, SimulationError};
+use crate::simulation::{Event, Simulation};
 use crate::state::{self, SavedState};
 use crate::variables::{
     slot, start_inputs, start_params, Causality, Kind, Slot, Var, Variability, DEFAULT_TOLERANCE, LOG_CATEGORIES,
@@ -58,221 +66,6 @@ impl Standard {
             Standard::Fmi2 => "FMI 2.0",
             Standard::Fmi3 => "FMI 3.0",
         }
-    }
-}
-
-/// The phases of the FMI 2.0 state machines: Co-Simulation steps between
-/// StepComplete and StepFailed, Model Exchange between EventMode and
-/// ContinuousTimeMode.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Phase {
-    Instantiated,
-    InitializationMode,
-    StepComplete,
-    StepFailed,
-    Terminated,
-    Error,
-    Fatal,
-    EventMode,
-    ContinuousTimeMode,
-}
-
-/// A set of phases, one bit each.
-pub(crate) type Phases = u16;
-
-impl Phase {
-    pub(crate) const fn bit(self) -> Phases {
-        1 << self as Phases
-    }
-}
-
-pub(crate) const INSTANTIATED: Phases = Phase::Instantiated.bit();
-pub(crate) const INITIALIZATION: Phases = Phase::InitializationMode.bit();
-pub(crate) const STEP_COMPLETE: Phases = Phase::StepComplete.bit();
-pub(crate) const STEP_FAILED: Phases = Phase::StepFailed.bit();
-pub(crate) const TERMINATED: Phases = Phase::Terminated.bit();
-pub(crate) const ERROR: Phases = Phase::Error.bit();
-pub(crate) const EVENT: Phases = Phase::EventMode.bit();
-pub(crate) const CONTINUOUS: Phases = Phase::ContinuousTimeMode.bit();
-/// Every phase but Fatal.
-pub(crate) const ALIVE: Phases =
-    INSTANTIATED | INITIALIZATION | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR | EVENT | CONTINUOUS;
-const READABLE: Phases = INITIALIZATION | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
-const STATUS_QUERY: Phases = STEP_COMPLETE | STEP_FAILED | TERMINATED;
-/// Model Exchange: where values can be read.
-const ME_READABLE: Phases = INITIALIZATION | EVENT | CONTINUOUS | TERMINATED | ERROR;
-
-/// The FMI functions an instance answers, with the phases each is allowed in
-/// (the table of FMI 2.0 §4.2.4, as in the Reference FMUs).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Call {
-    SetDebugLogging,
-    SetupExperiment,
-    EnterInitializationMode,
-    ExitInitializationMode,
-    Terminate,
-    Reset,
-    GetReal,
-    GetInteger,
-    GetBoolean,
-    GetString,
-    SetReal,
-    SetInteger,
-    SetBoolean,
-    SetString,
-    GetFmuState,
-    SetFmuState,
-    FreeFmuState,
-    SerializedFmuStateSize,
-    SerializeFmuState,
-    DeSerializeFmuState,
-    GetDirectionalDerivative,
-    SetRealInputDerivatives,
-    GetRealOutputDerivatives,
-    DoStep,
-    CancelStep,
-    GetStatus,
-    EnterEventMode,
-    NewDiscreteStates,
-    EnterContinuousTimeMode,
-    CompletedIntegratorStep,
-    SetTime,
-    SetContinuousStates,
-    GetDerivatives,
-    GetEventIndicators,
-    GetContinuousStates,
-    GetNominalsOfContinuousStates,
-}
-
-impl Call {
-    pub fn name(self) -> &'static str {
-        match self {
-            Call::SetDebugLogging => "fmi2SetDebugLogging",
-            Call::SetupExperiment => "fmi2SetupExperiment",
-            Call::EnterInitializationMode => "fmi2EnterInitializationMode",
-            Call::ExitInitializationMode => "fmi2ExitInitializationMode",
-            Call::Terminate => "fmi2Terminate",
-            Call::Reset => "fmi2Reset",
-            Call::GetReal => "fmi2GetReal",
-            Call::GetInteger => "fmi2GetInteger",
-            Call::GetBoolean => "fmi2GetBoolean",
-            Call::GetString => "fmi2GetString",
-            Call::SetReal => "fmi2SetReal",
-            Call::SetInteger => "fmi2SetInteger",
-            Call::SetBoolean => "fmi2SetBoolean",
-            Call::SetString => "fmi2SetString",
-            Call::GetFmuState => "fmi2GetFMUstate",
-            Call::SetFmuState => "fmi2SetFMUstate",
-            Call::FreeFmuState => "fmi2FreeFMUstate",
-            Call::SerializedFmuStateSize => "fmi2SerializedFMUstateSize",
-            Call::SerializeFmuState => "fmi2SerializeFMUstate",
-            Call::DeSerializeFmuState => "fmi2DeSerializeFMUstate",
-            Call::GetDirectionalDerivative => "fmi2GetDirectionalDerivative",
-            Call::SetRealInputDerivatives => "fmi2SetRealInputDerivatives",
-            Call::GetRealOutputDerivatives => "fmi2GetRealOutputDerivatives",
-            Call::DoStep => "fmi2DoStep",
-            Call::CancelStep => "fmi2CancelStep",
-            Call::GetStatus => "fmi2Get*Status",
-            Call::EnterEventMode => "fmi2EnterEventMode",
-            Call::NewDiscreteStates => "fmi2NewDiscreteStates",
-            Call::EnterContinuousTimeMode => "fmi2EnterContinuousTimeMode",
-            Call::CompletedIntegratorStep => "fmi2CompletedIntegratorStep",
-            Call::SetTime => "fmi2SetTime",
-            Call::SetContinuousStates => "fmi2SetContinuousStates",
-            Call::GetDerivatives => "fmi2GetDerivatives",
-            Call::GetEventIndicators => "fmi2GetEventIndicators",
-            Call::GetContinuousStates => "fmi2GetContinuousStates",
-            Call::GetNominalsOfContinuousStates => "fmi2GetNominalsOfContinuousStates",
-        }
-    }
-
-    #[inline]
-    fn allowed_in(self, interface: Interface) -> Phases {
-        match (self.allowed_in_both(), interface) {
-            (Some(phases), _) => phases,
-            (None, Interface::CoSimulation) => self.allowed_in_co_simulation(),
-            (None, Interface::ModelExchange) => self.allowed_in_model_exchange(),
-        }
-    }
-
-    /// Calls whose phases are the same in every table (both interfaces, both
-    /// standards).
-    #[inline]
-    pub(crate) fn allowed_in_both(self) -> Option<Phases> {
-        Some(match self {
-            Call::SetDebugLogging | Call::Reset => ALIVE,
-            Call::SetupExperiment | Call::EnterInitializationMode => INSTANTIATED,
-            Call::ExitInitializationMode => INITIALIZATION,
-            Call::GetFmuState
-            | Call::SetFmuState
-            | Call::FreeFmuState
-            | Call::SerializedFmuStateSize
-            | Call::SerializeFmuState
-            | Call::DeSerializeFmuState => ALIVE,
-            _ => return None,
-        })
-    }
-
-    /// The Model Exchange table (FMI 2.0 §3.2.3) beyond the common calls; 0
-    /// for Co-Simulation calls.
-    #[inline]
-    fn allowed_in_model_exchange(self) -> Phases {
-        match self {
-            Call::Terminate => EVENT | CONTINUOUS,
-            Call::GetReal | Call::GetInteger | Call::GetBoolean | Call::GetString => ME_READABLE,
-            // Per variable: discrete inputs only in Event Mode (see `settable`).
-            Call::SetReal => INSTANTIATED | INITIALIZATION | EVENT | CONTINUOUS,
-            Call::SetInteger | Call::SetBoolean | Call::SetString => INSTANTIATED | INITIALIZATION | EVENT,
-            Call::GetDirectionalDerivative => ME_READABLE,
-            Call::EnterEventMode => EVENT | CONTINUOUS,
-            Call::NewDiscreteStates | Call::EnterContinuousTimeMode => EVENT,
-            Call::CompletedIntegratorStep | Call::SetContinuousStates => CONTINUOUS,
-            Call::SetTime => EVENT | CONTINUOUS,
-            Call::GetDerivatives => EVENT | CONTINUOUS | TERMINATED | ERROR,
-            Call::GetEventIndicators | Call::GetContinuousStates => ME_READABLE,
-            Call::GetNominalsOfContinuousStates => INSTANTIATED | EVENT | CONTINUOUS | TERMINATED | ERROR,
-            Call::SetRealInputDerivatives
-            | Call::GetRealOutputDerivatives
-            | Call::DoStep
-            | Call::CancelStep
-            | Call::GetStatus => 0,
-            _ => unreachable!("{self:?} is in the common table"),
-        }
-    }
-
-    /// The Co-Simulation table (FMI 2.0 §4.2.4) beyond the common calls; 0
-    /// for Model Exchange calls.
-    #[inline]
-    fn allowed_in_co_simulation(self) -> Phases {
-        match self {
-            Call::Terminate => STEP_COMPLETE | STEP_FAILED,
-            Call::GetReal | Call::GetInteger | Call::GetBoolean | Call::GetString => READABLE,
-            Call::SetReal => INSTANTIATED | INITIALIZATION | STEP_COMPLETE,
-            Call::SetInteger | Call::SetBoolean | Call::SetString => INSTANTIATED | INITIALIZATION | STEP_COMPLETE,
-            Call::GetDirectionalDerivative => READABLE,
-            Call::SetRealInputDerivatives => INSTANTIATED | INITIALIZATION | STEP_COMPLETE,
-            Call::GetRealOutputDerivatives => STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR,
-            Call::DoStep => STEP_COMPLETE,
-            // No step is ever in progress (doStep is synchronous).
-            Call::CancelStep => 0,
-            Call::GetStatus => STATUS_QUERY,
-            Call::EnterEventMode
-            | Call::NewDiscreteStates
-            | Call::EnterContinuousTimeMode
-            | Call::CompletedIntegratorStep
-            | Call::SetTime
-            | Call::SetContinuousStates
-            | Call::GetDerivatives
-            | Call::GetEventIndicators
-            | Call::GetContinuousStates
-            | Call::GetNominalsOfContinuousStates => 0,
-            _ => unreachable!("{self:?} is in the common table"),
-        }
-    }
-
-    /// Calls that belong to one interface only.
-    fn belongs_to(self, interface: Interface) -> bool {
-        self.allowed_in(interface) != 0 || self == Call::CancelStep
     }
 }
 
@@ -880,160 +673,6 @@ impl Instance {
         }
     }
 
-    /// The co-simulation step from `current` to `current + step`; with
-    /// `stop_at_event` it ends early at the first event on the way. Returns
-    /// the time reached. Logging and failures are out of line: a master that
-    /// steps at 1 ms calls this thousands of times per integrator step.
-    pub fn do_step(&mut self, current: f64, step: f64, stop_at_event: bool) -> CallResult<f64> {
-        let call = Call::DoStep;
-        self.check(call)?;
-        self.cached_outputs = None;
-        let Some(now) = self.state.simulation.as_ref().map(Simulation::time) else {
-            return Err(self.fail(call, "no simulation (internal state error)"));
-        };
-        // Masters accumulate t += h in floating point; accept their rounding.
-        let on_time = current.is_finite() && (current - now).abs() <= 1e-9 * now.abs().max(1.0);
-        if !(step.is_finite() && step > 0.0 && on_time) {
-            return Err(self.refuse_step(current, step, now));
-        }
-        let target = current + step;
-        let result = if self.category_on(Category::Events) || self.category_on(Category::SolverStatistics) {
-            self.advance_logged(target, stop_at_event)
-        } else {
-            let simulation = self.state.simulation.as_mut().expect("checked above");
-            advance(simulation, target, stop_at_event, &mut |_| {})
-        };
-        match result {
-            Ok(reached) => {
-                self.state.last_successful_time = reached;
-                Ok(reached)
-            }
-            Err(error) => Err(self.step_failed(current, target, error)),
-        }
-    }
-
-    #[cold]
-    #[inline(never)]
-    fn refuse_step(&mut self, current: f64, step: f64, now: f64) -> Status {
-        let message = if !(step.is_finite() && step > 0.0) {
-            format!("communicationStepSize = {step} must be finite and > 0")
-        } else {
-            format!("currentCommunicationPoint = {current} is not the instance's time {now}")
-        };
-        self.fail(Call::DoStep, &message)
-    }
-
-    /// [`advance`], logging the events on the way and the solver's work.
-    #[inline(never)]
-    fn advance_logged(&mut self, target: f64, stop_at_event: bool) -> Result<f64, SimulationError> {
-        let log_events = self.category_on(Category::Events);
-        let mut events: Vec<Event> = Vec::new();
-        let simulation = self.state.simulation.as_mut().expect("checked by the caller");
-        let result = advance(simulation, target, stop_at_event, &mut |event| {
-            if log_events {
-                events.push(event);
-            }
-        });
-        for event in events {
-            self.log(Status::Ok, Category::Events, &describe_event(event));
-        }
-        let simulation = self.state.simulation.as_ref().expect("checked by the caller");
-        if self.category_on(Category::SolverStatistics) {
-            let stats = simulation.stats();
-            self.log(
-                Status::Ok,
-                Category::SolverStatistics,
-                &format!(
-                    "t = {target}: {} steps accepted, {} rejected, {} right-hand sides, {} Jacobians, {} LU, {} events; integrator at {}",
-                    stats.accepted_steps,
-                    stats.rejected_steps,
-                    stats.rhs_evaluations,
-                    stats.jacobian_evaluations,
-                    stats.lu_factorizations,
-                    stats.events,
-                    simulation.integrator_time()
-                ),
-            );
-        }
-        result
-    }
-
-    #[cold]
-    #[inline(never)]
-    fn step_failed(&mut self, current: f64, target: f64, error: SimulationError) -> Status {
-        let simulation = self.state.simulation.as_ref().expect("checked by the caller");
-        self.state.last_successful_time = simulation.time();
-        self.log(
-            Status::Discard,
-            Category::Error,
-            &format!(
-                "{}: the step from {current} to {target} failed: {error}; the last successful time is {}. Restore a saved state to go on.",
-                self.call_name(Call::DoStep),
-                self.state.last_successful_time
-            ),
-        );
-        self.state.phase = Phase::StepFailed;
-        Status::Discard
-    }
-
-    /// d/dt of continuous outputs at the communication time (order 1 only),
-    /// along the trajectory of the integrator's dense output.
-    pub fn output_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &mut [f64]) -> CallResult<()> {
-        let call = Call::GetRealOutputDerivatives;
-        self.check(call)?;
-        let Some(simulation) = self.state.simulation.as_ref() else {
-            return Err(self.fail(call, "no simulation (internal state error)"));
-        };
-        let t = simulation.time();
-        let (hybrid, x) = simulation.hybrid_view();
-        let (before, after, h) = hybrid.outputs_around(t, &x);
-        for ((&vr, &order), value) in vrs.iter().zip(orders).zip(values.iter_mut()) {
-            let var = self.lookup(call, vr, Kind::Real)?;
-            let Slot::RealOutput(read) = slot(var) else {
-                return Err(self.fail(call, &format!("{} is no Real output", Self::describe(var))));
-            };
-            if var.info().variability != Variability::Continuous {
-                return Err(self.fail(call, &format!("{} is not continuous", Self::describe(var))));
-            }
-            if order != 1 {
-                let message = format!("order {order} for {}: this FMU provides order 1", Self::describe(var));
-                return Err(self.fail(call, &message));
-            }
-            *value = (read(&after) - read(&before)) / (2.0 * h);
-        }
-        Ok(())
-    }
-
-    /// A co-simulation whose last step ended on an event (the engine has
-    /// handled it; an importer may now react in Event Mode).
-    pub fn stopped_at_event(&self) -> bool {
-        self.state.simulation.as_ref().is_some_and(|s| s.last_event_time() == Some(s.time()))
-    }
-
-    pub(crate) fn last_successful_time_unchecked(&self) -> f64 {
-        self.state.last_successful_time
-    }
-
-    /// fmi2LastSuccessfulTime.
-    pub fn last_successful_time(&mut self) -> CallResult<f64> {
-        self.check(Call::GetStatus)?;
-        Ok(self.state.last_successful_time)
-    }
-
-    /// fmi2Terminated: after a failed step the simulation cannot go on.
-    pub fn terminated(&mut self) -> CallResult<bool> {
-        self.check(Call::GetStatus)?;
-        Ok(self.state.phase == Phase::StepFailed)
-    }
-
-    /// fmi2DoStepStatus and the other status kinds nothing here provides.
-    pub fn status_not_available(&mut self, kind: &str) -> Status {
-        if let Err(status) = self.check(Call::GetStatus) {
-            return status;
-        }
-        self.fail(Call::GetStatus, &format!("status kind {kind} is not provided (doStep never returns fmi2Pending)"))
-    }
-
     pub fn get_state(&mut self) -> CallResult<Snapshot> {
         self.check(Call::GetFmuState)?;
         Ok(self.state)
@@ -1106,20 +745,5 @@ fn describe_event(event: Event) -> String {
         Event::ValveCrossesCentre { t, backward: false } => {
             format!("t = {t:.9} s: the spool passes the centre, the supply now feeds line 1 (forwards)")
         }
-    }
-}
-
-/// Advances to `target`, or to the first event on the way with
-/// `stop_at_event`; returns the time reached.
-fn advance(
-    simulation: &mut Simulation,
-    target: f64,
-    stop_at_event: bool,
-    on_event: &mut dyn FnMut(Event),
-) -> Result<f64, SimulationError> {
-    if stop_at_event {
-        simulation.advance_to_event(target, on_event)
-    } else {
-        simulation.advance_to(target, on_event).map(|()| target)
     }
 }
