@@ -1,6 +1,6 @@
-//! The C border: every `fmi2*` function of the FMI 2.0 common,
-//! co-simulation and (in [`model_exchange`]) model-exchange API, and (in
-//! [`fmi3`]) every `fmi3*` function of FMI 3.0. Each export checks its pointers and lengths before it
+//! The C border: every `fmi2*` function of the FMI 2.0 common API, of its
+//! co-simulation (in `co_simulation`) and model-exchange (in
+//! `model_exchange`) APIs, and (in `fmi3`) every `fmi3*` function of FMI 3.0. Each export checks its pointers and lengths before it
 //! touches them, runs its body under `catch_unwind` (a panic answers
 //! `fmi2Fatal`, it never unwinds into the importer) and hands over to the
 //! safe [`Instance`].
@@ -22,6 +22,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use fmi_sys::fmi2::*;
 
+mod co_simulation;
 mod fmi3;
 mod model_exchange;
 
@@ -676,160 +677,6 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     }
 }
 
-// ---------------------------------------------------------------------------
-// Output derivatives of co-simulation (order 1)
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    nvr: usize,
-    order: *const fmi2Integer,
-    value: *mut fmi2Real,
-) -> fmi2Status {
-    // SAFETY: see the module's safety contract; every array is checked by
-    // `slice` or `slice_mut` before use.
-    unsafe {
-        with_instance(c, "fmi2GetRealOutputDerivatives", |instance| {
-            let call = Call::GetRealOutputDerivatives;
-            let Some(vrs) = slice(vr, nvr) else { return null_argument(instance, call, "vr", nvr) };
-            let Some(orders) = slice(order, nvr) else { return null_argument(instance, call, "order", nvr) };
-            let Some(values) = slice_mut(value, nvr) else { return null_argument(instance, call, "value", nvr) };
-            status_of(instance.output_derivatives(vrs, orders, values))
-        })
-    }
-}
-
-// ---------------------------------------------------------------------------
-// Not supported: present, and answering fmi2Error with a reason
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
-    c: fmi2Component,
-    _vr: *const fmi2ValueReference,
-    _nvr: usize,
-    _order: *const fmi2Integer,
-    _value: *const fmi2Real,
-) -> fmi2Status {
-    // SAFETY: see the module's safety contract; no array is touched.
-    unsafe { with_instance(c, "fmi2SetRealInputDerivatives", |i| to_fmi(i.unsupported(Call::SetRealInputDerivatives))) }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
-    // SAFETY: see the module's safety contract.
-    unsafe { with_instance(c, "fmi2CancelStep", |i| to_fmi(i.unsupported(Call::CancelStep))) }
-}
-
-// ---------------------------------------------------------------------------
-// Stepping and its status
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2DoStep(
-    c: fmi2Component,
-    current_communication_point: fmi2Real,
-    communication_step_size: fmi2Real,
-    _no_set_fmu_state_prior_to_current_point: fmi2Boolean,
-) -> fmi2Status {
-    // SAFETY: see the module's safety contract.
-    unsafe {
-        with_instance(c, "fmi2DoStep", |instance| {
-            status_of(instance.do_step(current_communication_point, communication_step_size, false))
-        })
-    }
-}
-
-unsafe fn status_query<T>(
-    c: fmi2Component,
-    name: &str,
-    value: *mut T,
-    body: impl FnOnce(&mut Instance) -> CallResult<T>,
-) -> fmi2Status {
-    // SAFETY: see the module's safety contract; `value` is checked first.
-    unsafe {
-        with_instance(c, name, |instance| {
-            if value.is_null() || !value.is_aligned() {
-                return null_argument(instance, Call::GetStatus, "value", 1);
-            }
-            match body(instance) {
-                Ok(v) => {
-                    *value = v;
-                    fmi2Status_fmi2OK
-                }
-                Err(status) => to_fmi(status),
-            }
-        })
-    }
-}
-
-fn kind_name(kind: fmi2StatusKind) -> String {
-    match kind {
-        fmi2StatusKind_fmi2DoStepStatus => "fmi2DoStepStatus".into(),
-        fmi2StatusKind_fmi2PendingStatus => "fmi2PendingStatus".into(),
-        fmi2StatusKind_fmi2LastSuccessfulTime => "fmi2LastSuccessfulTime".into(),
-        fmi2StatusKind_fmi2Terminated => "fmi2Terminated".into(),
-        other => format!("{other} (unknown)"),
-    }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Status) -> fmi2Status {
-    // SAFETY: see the module's safety contract.
-    unsafe { status_query(c, "fmi2GetStatus", value, |i| Err(i.status_not_available(&kind_name(kind)))) }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetRealStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Real) -> fmi2Status {
-    // SAFETY: see the module's safety contract.
-    unsafe {
-        status_query(c, "fmi2GetRealStatus", value, |i| {
-            if kind == fmi2StatusKind_fmi2LastSuccessfulTime {
-                i.last_successful_time()
-            } else {
-                Err(i.status_not_available(&kind_name(kind)))
-            }
-        })
-    }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetIntegerStatus(
-    c: fmi2Component,
-    kind: fmi2StatusKind,
-    value: *mut fmi2Integer,
-) -> fmi2Status {
-    // SAFETY: see the module's safety contract.
-    unsafe { status_query(c, "fmi2GetIntegerStatus", value, |i| Err(i.status_not_available(&kind_name(kind)))) }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetBooleanStatus(
-    c: fmi2Component,
-    kind: fmi2StatusKind,
-    value: *mut fmi2Boolean,
-) -> fmi2Status {
-    // SAFETY: see the module's safety contract.
-    unsafe {
-        status_query(c, "fmi2GetBooleanStatus", value, |i| {
-            if kind == fmi2StatusKind_fmi2Terminated {
-                i.terminated().map(fmi2Boolean::from)
-            } else {
-                Err(i.status_not_available(&kind_name(kind)))
-            }
-        })
-    }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetStringStatus(
-    c: fmi2Component,
-    kind: fmi2StatusKind,
-    value: *mut fmi2String,
-) -> fmi2Status {
-    // SAFETY: see the module's safety contract.
-    unsafe { status_query(c, "fmi2GetStringStatus", value, |i| Err(i.status_not_available(&kind_name(kind)))) }
-}
-
 // The exports have exactly the signatures of the FMI headers' typedefs.
 const _: [(); 0] = {
     let _: fmi2GetTypesPlatformTYPE = Some(fmi2GetTypesPlatform);
@@ -867,15 +714,15 @@ const _: [(); 0] = {
     let _: fmi2GetEventIndicatorsTYPE = Some(model_exchange::fmi2GetEventIndicators);
     let _: fmi2GetContinuousStatesTYPE = Some(model_exchange::fmi2GetContinuousStates);
     let _: fmi2GetNominalsOfContinuousStatesTYPE = Some(model_exchange::fmi2GetNominalsOfContinuousStates);
-    let _: fmi2SetRealInputDerivativesTYPE = Some(fmi2SetRealInputDerivatives);
-    let _: fmi2GetRealOutputDerivativesTYPE = Some(fmi2GetRealOutputDerivatives);
-    let _: fmi2DoStepTYPE = Some(fmi2DoStep);
-    let _: fmi2CancelStepTYPE = Some(fmi2CancelStep);
-    let _: fmi2GetStatusTYPE = Some(fmi2GetStatus);
-    let _: fmi2GetRealStatusTYPE = Some(fmi2GetRealStatus);
-    let _: fmi2GetIntegerStatusTYPE = Some(fmi2GetIntegerStatus);
-    let _: fmi2GetBooleanStatusTYPE = Some(fmi2GetBooleanStatus);
-    let _: fmi2GetStringStatusTYPE = Some(fmi2GetStringStatus);
+    let _: fmi2SetRealInputDerivativesTYPE = Some(co_simulation::fmi2SetRealInputDerivatives);
+    let _: fmi2GetRealOutputDerivativesTYPE = Some(co_simulation::fmi2GetRealOutputDerivatives);
+    let _: fmi2DoStepTYPE = Some(co_simulation::fmi2DoStep);
+    let _: fmi2CancelStepTYPE = Some(co_simulation::fmi2CancelStep);
+    let _: fmi2GetStatusTYPE = Some(co_simulation::fmi2GetStatus);
+    let _: fmi2GetRealStatusTYPE = Some(co_simulation::fmi2GetRealStatus);
+    let _: fmi2GetIntegerStatusTYPE = Some(co_simulation::fmi2GetIntegerStatus);
+    let _: fmi2GetBooleanStatusTYPE = Some(co_simulation::fmi2GetBooleanStatus);
+    let _: fmi2GetStringStatusTYPE = Some(co_simulation::fmi2GetStringStatus);
     []
 };
 
