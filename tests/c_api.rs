@@ -166,6 +166,39 @@ fn hundred_instances_and_threads_give_the_same_results_as_one() {
     }
 }
 
+/// doStep takes an out-of-line path when events or solver statistics are
+/// logged: it must reach the same states, bit for bit, and log on the way.
+#[test]
+fn logging_does_not_change_the_results() {
+    for dof in [1, 2] {
+        let mut quiet = Slave::initialised(&format!("quiet{dof}"), &FULL_DIRTY, &[("dof", dof)], 1e-6);
+        let mut logged = Slave::initialised(&format!("logged{dof}"), &FULL_DIRTY, &[("dof", dof)], 1e-6);
+        let categories = [c"logEvents".as_ptr(), c"logSolverStatistics".as_ptr()];
+        // SAFETY: live instance, two valid strings.
+        assert_eq!(unsafe { logged.lib.fmi2SetDebugLogging(logged.c, 1, 2, categories.as_ptr()) }, OK);
+        // Communication steps inside and across the integrator's steps.
+        for k in 0..4000 {
+            let h = if k % 7 == 0 { 3e-3 } else { 7e-4 };
+            assert_eq!(quiet.step(h), OK);
+            assert_eq!(logged.step(h), OK);
+            if k % 50 == 0 {
+                assert_eq!(
+                    quiet.reals(&main_outputs()),
+                    logged.reals(&main_outputs()),
+                    "dof {dof}, t = {}",
+                    quiet.time
+                );
+            }
+        }
+        assert_eq!(quiet.reals(&main_outputs()), logged.reals(&main_outputs()), "dof {dof} at the end");
+        assert_eq!(quiet.integer("passes"), logged.integer("passes"));
+        let lines = logged.log();
+        assert!(lines.iter().any(|l| l.contains("leaves the cross")), "dof {dof}: {lines:?}");
+        assert!(lines.iter().any(|l| l.contains("steps accepted")), "dof {dof}: no statistics");
+        assert!(quiet.log().is_empty(), "dof {dof}: the quiet instance logged {:?}", quiet.log());
+    }
+}
+
 fn resident_kib() -> usize {
     let status = std::fs::read_to_string("/proc/self/status").unwrap();
     let line = status.lines().find(|l| l.starts_with("VmRSS:")).unwrap();
