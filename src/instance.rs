@@ -240,6 +240,7 @@ impl Instance {
         self.log(Status::Fatal, Category::Error, &format!("{call}: internal error: {message}"));
     }
 
+    #[inline]
     pub fn interface(&self) -> Interface {
         self.state.interface
     }
@@ -248,6 +249,7 @@ impl Instance {
         self.state.standard
     }
 
+    #[inline]
     pub fn phase(&self) -> Phase {
         self.state.phase
     }

@@ -79,6 +79,7 @@ impl Function {
 
     /// The phases the function is allowed in (FMI 3.0 §4.2 and §3.2 state
     /// machines); Event Mode of co-simulation exists only with eventModeUsed.
+    #[inline]
     fn allowed(self, interface: Interface, event_mode_used: bool) -> Phases {
         let event = if event_mode_used { EVENT } else { 0 };
         if let Some(phases) = match self {
@@ -185,12 +186,21 @@ impl Fmi3Instance {
     }
 
     /// Checks a call against the FMI 3.0 table of the instance's interface.
+    #[inline]
     pub fn check(&mut self, function: Function) -> CallResult<()> {
-        let interface = self.core.interface();
-        let phase = self.core.phase();
-        if function.allowed(interface, self.event_mode_used) & phase.bit() != 0 {
+        if function.allowed(self.core.interface(), self.event_mode_used) & self.core.phase().bit() != 0 {
             return Ok(());
         }
+        Err(self.refuse(function))
+    }
+
+    /// Logs why `function` is not allowed now and moves to the Error state
+    /// (unless Fatal). Out of line: the calls that pass pay nothing for it.
+    #[cold]
+    #[inline(never)]
+    fn refuse(&mut self, function: Function) -> Status {
+        let interface = self.core.interface();
+        let phase = self.core.phase();
         let name = function.name();
         if phase == Phase::Fatal {
             self.core.log(
@@ -198,7 +208,7 @@ impl Fmi3Instance {
                 crate::instance::Category::Error,
                 &format!("{name}: the instance is in the Fatal state"),
             );
-            return Err(Status::Error);
+            return Status::Error;
         }
         let reason = if function.allowed(interface, true) == 0 {
             format!("not a function of {}; this instance was instantiated for it", interface.name())
@@ -207,7 +217,7 @@ impl Fmi3Instance {
         } else {
             format!("illegal call sequence: not allowed in the {} state", phase_name(phase))
         };
-        Err(self.core.fail_named(name, &reason))
+        self.core.fail_named(name, &reason)
     }
 
     /// Answers a function this FMU does not provide (see its capability
