@@ -295,8 +295,10 @@ impl Simulation {
         self.advance(t_end, true, on_event)
     }
 
+    /// [`Simulation::advance_to`] or, with `stop_at_event`,
+    /// [`Simulation::advance_to_event`]; returns the time reached.
     #[inline]
-    fn advance(
+    pub fn advance(
         &mut self,
         t_end: f64,
         stop_at_event: bool,

@@ -28,7 +28,7 @@ impl Instance {
             self.advance_logged(target, stop_at_event)
         } else {
             let simulation = self.state.simulation.as_mut().expect("checked above");
-            advance(simulation, target, stop_at_event, &mut |_| {})
+            simulation.advance(target, stop_at_event, &mut |_| {})
         };
         match result {
             Ok(reached) => {
@@ -50,13 +50,13 @@ impl Instance {
         self.fail(Call::DoStep, &message)
     }
 
-    /// [`advance`], logging the events on the way and the solver's work.
+    /// [`Simulation::advance`], logging the events on the way and the solver's work.
     #[inline(never)]
     fn advance_logged(&mut self, target: f64, stop_at_event: bool) -> Result<f64, SimulationError> {
         let log_events = self.category_on(Category::Events);
         let mut events: Vec<Event> = Vec::new();
         let simulation = self.state.simulation.as_mut().expect("checked by the caller");
-        let result = advance(simulation, target, stop_at_event, &mut |event| {
+        let result = simulation.advance(target, stop_at_event, &mut |event| {
             if log_events {
                 events.push(event);
             }
@@ -159,20 +159,5 @@ impl Instance {
             return status;
         }
         self.fail(Call::GetStatus, &format!("status kind {kind} is not provided (doStep never returns fmi2Pending)"))
-    }
-}
-
-/// Advances to `target`, or to the first event on the way with
-/// `stop_at_event`; returns the time reached.
-fn advance(
-    simulation: &mut Simulation,
-    target: f64,
-    stop_at_event: bool,
-    on_event: &mut dyn FnMut(Event),
-) -> Result<f64, SimulationError> {
-    if stop_at_event {
-        simulation.advance_to_event(target, on_event)
-    } else {
-        simulation.advance_to(target, on_event).map(|()| target)
     }
 }
