@@ -31,10 +31,17 @@ OUTPUTS = ["x_conv", "v_conv", "omega1", "p1", "p2", "M_M", "Q1", "valve_opening
 FMI2_PLATFORMS = ("linux64", "win64")
 
 
-def valve_input() -> np.ndarray:
-    """Valve command 1 up to CLOSE_AT, 0 after (a step: two rows at CLOSE_AT)."""
-    rows = [(START, 1.0), (CLOSE_AT, 1.0), (CLOSE_AT, 0.0), (STOP, 0.0)]
-    return np.array(rows, dtype=[("time", np.float64), ("valve_command", np.float64)])
+def input_table(description) -> np.ndarray:
+    """Every input of the FMU, so that an importer drives none with a default of
+    its own: valve_command 1 up to CLOSE_AT and 0 after (a step: two rows at
+    CLOSE_AT), the others held at their start values."""
+    times = (START, CLOSE_AT, CLOSE_AT, STOP)
+    columns = {"valve_command": (1.0, 1.0, 0.0, 0.0)}
+    for variable in description.modelVariables:
+        if variable.causality == "input" and variable.name not in columns:
+            columns[variable.name] = (float(variable.start),) * len(times)
+    dtype = [("time", np.float64)] + [(name, np.float64) for name in columns]
+    return np.array(list(zip(times, *columns.values())), dtype=dtype)
 
 
 def write_csv(path: Path, table: np.ndarray) -> None:
@@ -50,8 +57,9 @@ shell conveyor with a Maltese cross (rigid 1-DOF and flexible 2-DOF models).
 Platforms in the FMU: {platforms}.
 
 Reference scenario: all parameters at their start values (dof = 1, empty
-conveyor, clean guides); input valve_command from {name}_in.csv: 1 (fully
-open) from t = 0, 0 (spool centred) from t = {close} s, to t = {stop} s.
+conveyor, clean guides); inputs from {name}_in.csv: valve_command 1 (fully
+open) from t = 0, 0 (spool centred) from t = {close} s, to t = {stop} s; the
+other inputs at their start values.
 {name}_ref.csv holds the outputs every {step} s, computed with fmpy {fmpy}
 through the linux64 binary, relative tolerance {tol} (fmi2SetupExperiment),
 communication step {step} s; the win64 binary gives the same results to
@@ -72,7 +80,7 @@ def main() -> None:
     version = tomllib.loads((REPO_ROOT / "Cargo.toml").read_text())["package"]["version"]
     description = read_model_description(args.fmu)
     platforms = [p for p in FMI2_PLATFORMS if p in supported_platforms(args.fmu)]
-    inputs = valve_input()
+    inputs = input_table(description)
     result = simulate_fmu(
         args.fmu, start_time=START, stop_time=STOP, step_size=STEP, output_interval=STEP,
         relative_tolerance=TOLERANCE, input=inputs, output=OUTPUTS,

@@ -14,9 +14,19 @@
 # and qemu-aarch64; and the Rust targets x86_64-pc-windows-gnu and
 # aarch64-unknown-linux-gnu, by `rustup target add` first, and only where that
 # cannot be done by Debian's rustc-web with its std sources (-Zbuild-std).
+#
+# --dry-run changes nothing: it prints the apt packages it would install
+# ("setup: would install: ...") and stops.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 host_only=${SHELL_CONVEYOR_HOST_ONLY:-0}
+dry_run=0
+for arg in "$@"; do
+  case $arg in
+    --dry-run) dry_run=1 ;;
+    *) echo "usage: setup.sh [--dry-run]" >&2; exit 2 ;;
+  esac
+done
 
 need_apt=()
 need_dpkg() { # adds each package that dpkg does not list as installed
@@ -72,6 +82,10 @@ if [ "$host_only" != 1 ]; then
   route=rustup
   for target in "${cross_targets[@]}"; do
     has_rustup_target "$target" && continue
+    if [ "$dry_run" = 1 ] && command -v rustup >/dev/null; then
+      echo "setup: would add the Rust target $target with rustup"
+      continue
+    fi
     if command -v rustup >/dev/null; then
       echo "setup: adding the Rust target $target with rustup"
       timeout 300 rustup target add "$target" >/dev/null 2>&1 || true
@@ -87,6 +101,10 @@ if [ "$host_only" != 1 ]; then
   fi
 fi
 
+if [ "$dry_run" = 1 ]; then
+  echo "setup: would install: ${need_apt[*]}"
+  exit 0
+fi
 if [ ${#need_apt[@]} -gt 0 ]; then
   sudo_cmd=""
   [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"

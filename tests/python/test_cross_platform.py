@@ -260,13 +260,22 @@ def test_the_cross_check_tree_passes_fmpys_validation():
     from fmpy.cross_check.validate_vendor_repo import validate_repo
 
     out = ROOT / "out" / "cross-check"
-    subprocess.run([sys.executable, ROOT / "scripts" / "cross_check.py", "--out", out], check=True)
+    written = subprocess.run(
+        [sys.executable, ROOT / "scripts" / "cross_check.py", "--out", out],
+        check=True, capture_output=True, text=True,
+    )
+    # Every input is in _in.csv, so no importer (fmpy included) falls back on a default of its own.
+    assert "missing input" not in written.stdout + written.stderr
     fmu_count, _, problems = validate_repo(str(out))
     assert problems == []
     assert fmu_count == 2
     for platform in ("linux64", "win64"):
         folder = out / "fmus" / "2.0" / "cs" / platform / "ShellConveyor"
         (model_dir,) = [p / "ShellConveyor" for p in folder.iterdir()]
+        inputs = np.genfromtxt(model_dir / "ShellConveyor_in.csv", delimiter=",", names=True)
+        declared = {v.name for v in read_model_description(ROOT / "dist" / "ShellConveyor.fmu").modelVariables
+                    if v.causality == "input"}
+        assert set(inputs.dtype.names) == declared | {"time"}
         reference = np.genfromtxt(model_dir / "ShellConveyor_ref.csv", delimiter=",", names=True)
         # The scenario did what the ReadMe says: one pass, then the valve shut.
         assert reference["passes"][-1] >= 1 and reference["valve_opening"][-1] == 0
