@@ -5,7 +5,8 @@
 <fmiModelDescription fmiVersion="2.0" modelName="ShellConveyor"
   guid="{32f9fadb-9c76-4041-a0ca-15cf414c0cb3}"
   description="Hydraulic drive of a shell conveyor with a Maltese cross (Geneva drive), 1-DOF and 2-DOF models"
-  version="0.1.0" generationTool="shell_conveyor" variableNamingConvention="flat" numberOfEventIndicators="2">
+  version="0.2.0" author="The ShellConveyor FMU authors" copyright="Copyright (c) 2026 The ShellConveyor FMU authors"
+  license="MIT License; see documentation/licenses/LICENSE.txt" generationTool="shell_conveyor" variableNamingConvention="flat" numberOfEventIndicators="2">
   <ModelExchange modelIdentifier="ShellConveyor" needsExecutionTool="false"
     completedIntegratorStepNotNeeded="true" canBeInstantiatedOnlyOncePerProcess="false"
     canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true"
@@ -416,7 +417,7 @@
     </ScalarVariable>
     <!-- 66 -->
     <ScalarVariable name="passes" valueReference="327" causality="output" variability="discrete" initial="calculated"
-      description="Roller passes completed since phi1 = 0 (conveyor pitches indexed)">
+      description="Net roller passes since the start: +1 when a forward pass ends (the roller leaves its slot), -1 when a backward pass starts (the roller enters its slot); so it changes at the end of a forward pass but at the start of a backward one. While locked it equals bed; to stop on a bed use locked and bed">
       <Integer/>
     </ScalarVariable>
     <!-- 67 -->
@@ -509,6 +510,16 @@
       description="Simulation time">
       <Real unit="s"/>
     </ScalarVariable>
+    <!-- 85 -->
+    <ScalarVariable name="locked" valueReference="331" causality="output" variability="discrete" initial="calculated"
+      description="True while no roller is in a slot: the cross is locked and holds the conveyor on bed (false during a pass, and on a slot's edge as at the default start)">
+      <Boolean/>
+    </ScalarVariable>
+    <!-- 86 -->
+    <ScalarVariable name="bed" valueReference="332" causality="output" variability="discrete" initial="calculated"
+      description="Bed at the rammer, 0 at the start, +1 per bed forwards; a bed has the same number whichever way it is reached (x_conv = bed*x_step while locked, with the default alpha0). During a pass it keeps the bed the conveyor left: it changes exactly when the cross locks on the next bed">
+      <Integer/>
+    </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
@@ -543,6 +554,8 @@
       <Unknown index="70"/>
       <Unknown index="71"/>
       <Unknown index="72"/>
+      <Unknown index="85"/>
+      <Unknown index="86"/>
     </Outputs>
     <Derivatives>
       <Unknown index="75" dependencies="44"/>
@@ -598,6 +611,8 @@
       <Unknown index="79"/>
       <Unknown index="80"/>
       <Unknown index="81"/>
+      <Unknown index="85"/>
+      <Unknown index="86"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -4,8 +4,8 @@
 The controller drives the input `valve_command` of the co-simulation FMU
 through fmpy's FMU2Slave:
 
-  open (command 1) -> a roller pass completes (output `passes` increments)
-  -> close (command 0) at that instant -> keep closed for a loading pause
+  open (command 1) -> a roller pass completes (output `bed` increments as
+  the cross locks on the next bed) -> close (command 0) at that instant -> keep closed for a loading pause
   -> reopen -> ... until N passes are done; after the last pass the valve
   stays closed for one more pause and the run ends.
 
@@ -13,7 +13,7 @@ Event-exact switching by rollback. At the start of every communication step
 the controller saves the FMU state (fmi2GetFMUstate). When `passes` has
 changed at the end of a step, the pass ended somewhere inside it: the
 controller restores the saved state and bisects the step (restore, doStep
-to the midpoint, look at `passes`) until the bracket [lo, hi] is at most
+to the midpoint, look at `bed`) until the bracket [lo, hi] is at most
 1e-6 s wide, then steps exactly to hi (the first time known to lie after the
 end of the pass) and closes the valve there. States it no longer needs are
 freed at once. doStep is called with noSetFMUStatePriorToCurrentPoint =
@@ -27,10 +27,10 @@ Bed selection (`select_bed`, `--bed K`): the distributor is reversible
 (valve_command in [-1, 1]), so the controller can bring bed K to the rammer
 the shortest way - forwards or backwards, on a chain of `--beds N` beds
 (without --beds the chain is treated as open: straight to K) - and stop
-there. A bed is reached when `passes` equals its number and the roller has
-left the slot (a backward pass counts on re-entering the slot, so `passes`
-alone would stop a backward run at the start of its last pass); that
-moment is located by the same rollback and bisection. `select_bed` can
+there. A bed is reached when the FMU's output `locked` is true and `bed`
+equals its number (`bed` changes only when the cross locks, forwards and
+backwards alike); that moment is located by the same rollback and
+bisection. `select_bed` can
 also drive by hand (valve centred, a crank torque on `M_hand`).
 
 Event-exact switching by early return (--fmi3). The FMI 3.0 FMU
@@ -58,7 +58,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import re
 import shutil
 import sys
 import time as _time
@@ -85,10 +84,9 @@ SWITCH_TOLERANCE = 1e-6
 # Outputs recorded at every accepted communication point.
 REAL_OUTPUTS = ("x_conv", "v_conv", "phi1", "omega1", "alpha", "p1", "p2",
                 "valve_opening", "M_M", "Q1", "Q2")
-COLUMNS = ("time", "valve_command") + REAL_OUTPUTS + ("engaged", "passes")
-
-# The FMU's logEvents message at the end of a pass.
-_PASS_END_RE = re.compile(r"t = ([0-9.eE+-]+) s: the roller leaves the cross")
+DISCRETE_OUTPUTS = (("engaged", np.bool_), ("passes", np.int64), ("locked", np.bool_), ("bed", np.int64))
+COLUMNS = ("time", "valve_command") + REAL_OUTPUTS + tuple(n for n, _ in DISCRETE_OUTPUTS)
+DTYPE = [(c, np.float64) for c in COLUMNS[:-len(DISCRETE_OUTPUTS)]] + list(DISCRETE_OUTPUTS)
 
 
 class _Slave:
@@ -96,6 +94,19 @@ class _Slave:
 
     def vr(self, name: str) -> int:
         return self.variables[name].valueReference
+
+    def passes(self) -> int:
+        return self.get("passes")
+
+    def bed(self) -> int:
+        return self.get("bed")
+
+    def locked(self) -> bool:
+        return self.get("locked")
+
+    def outputs(self) -> tuple:
+        """(real outputs..., engaged, passes, locked, bed), in the order of COLUMNS."""
+        return tuple(self.reals(self._real_vrs)) + tuple(self.get(n) for n, _ in DISCRETE_OUTPUTS)
 
     def default_tolerance(self) -> float:
         de = self.model_description.defaultExperiment
@@ -139,9 +150,8 @@ class ConveyorSlave(_Slave):
                                modelIdentifier=md.coSimulation.modelIdentifier,
                                instanceName=instance_name)
         self._real_vrs = [self.vr(n) for n in REAL_OUTPUTS]
-        self._vr_passes = self.vr("passes")
-        self._vr_engaged = self.vr("engaged")
         self._vr_command = self.vr("valve_command")
+        self.reals = self.slave.getReal
         self.instantiated = False
         # Bookkeeping of FMU states, so that leaks show.
         self.states_live = 0
@@ -212,17 +222,8 @@ class ConveyorSlave(_Slave):
             return bool(self.slave.getBoolean([v.valueReference])[0])
         raise TypeError(f"{name}: unsupported type {v.type}")
 
-    def passes(self) -> int:
-        return self.slave.getInteger([self._vr_passes])[0]
-
     def set_command(self, command: float) -> None:
         self.slave.setReal([self._vr_command], [float(command)])
-
-    def outputs(self) -> tuple:
-        """(real outputs..., engaged, passes) in the order of REAL_OUTPUTS."""
-        reals = self.slave.getReal(self._real_vrs)
-        engaged = bool(self.slave.getBoolean([self._vr_engaged])[0])
-        return tuple(reals) + (engaged, self.passes())
 
     # --- stepping -----------------------------------------------------------
 
@@ -243,19 +244,6 @@ class ConveyorSlave(_Slave):
         self.slave.freeFMUstate(state)
         self.states_live -= 1
 
-    def pass_end_events(self) -> list[float]:
-        """Times of 'the roller leaves the cross' in the event log (unique, sorted).
-
-        The FMU logs an event whenever its integrator crosses it, so a step
-        that is rolled back and repeated logs it again; the times agree.
-        """
-        times = set()
-        for m in self.log:
-            hit = _PASS_END_RE.search(m)
-            if hit:
-                times.add(float(hit.group(1)))
-        return sorted(times)
-
 
 class ConveyorSlave3(_Slave):
     """The FMI 3.0 FMU as an FMU3Slave with Event Mode and early return."""
@@ -275,6 +263,7 @@ class ConveyorSlave3(_Slave):
         self.log_events = log_events
         self.log: list[str] = []
         self._real_vrs = [self.vr(n) for n in REAL_OUTPUTS]
+        self.reals = self.slave.getFloat64
         self.instantiated = False
 
 
@@ -323,13 +312,6 @@ class ConveyorSlave3(_Slave):
         if v.type == "Boolean":
             return bool(self.slave.getBoolean([v.valueReference])[0])
         raise TypeError(f"{name}: unsupported type {v.type}")
-
-    def passes(self) -> int:
-        return self.get("passes")
-
-    def outputs(self) -> tuple:
-        reals = self.slave.getFloat64(self._real_vrs)
-        return tuple(reals) + (self.get("engaged"), self.passes())
 
     def do_step(self, t: float, h: float):
         """(eventHandlingNeeded, time reached)."""
@@ -441,7 +423,7 @@ def run(fmu_path=DEFAULT_FMU, dof: int = 1, step: float = 1e-3, passes: int = 3,
         t_open = 0.0
         t_reopen_due = None       # scheduled reopen (or end of run after the last pass)
         closes = []               # (t_close, bracket, t_open)
-        passes_seen = slave.passes()
+        bed_seen = slave.bed()
         state = None
         try:
             while True:
@@ -455,11 +437,11 @@ def run(fmu_path=DEFAULT_FMU, dof: int = 1, step: float = 1e-3, passes: int = 3,
                 state = slave.get_state()
                 slave.do_step(t, t_next - t)
                 n_calls += 1
-                p_new = slave.passes()
+                b_new = slave.bed()
 
-                if p_new != passes_seen and command > 0.0:
-                    if p_new != passes_seen + 1:
-                        raise RuntimeError(f"passes jumped from {passes_seen} to {p_new} "
+                if b_new != bed_seen and command > 0.0:
+                    if b_new != bed_seen + 1:
+                        raise RuntimeError(f"bed jumped from {bed_seen} to {b_new} "
                                            f"in one step ending at {t_next}")
                     # The pass ended inside (t, t_next]: roll back and bisect.
                     n_rollbacks += 1
@@ -471,7 +453,7 @@ def run(fmu_path=DEFAULT_FMU, dof: int = 1, step: float = 1e-3, passes: int = 3,
                         slave.set_state(lo_state)
                         slave.do_step(lo, mid - lo)
                         n_calls += 1
-                        if slave.passes() == passes_seen:
+                        if slave.bed() == bed_seen:
                             # Still before the end: mid is the new lower bound.
                             slave.free_state(lo_state)
                             lo_state = slave.get_state()
@@ -485,13 +467,13 @@ def run(fmu_path=DEFAULT_FMU, dof: int = 1, step: float = 1e-3, passes: int = 3,
                     n_calls += 1
                     slave.free_state(lo_state)
                     lo_state = None
-                    if slave.passes() != p_new:
+                    if slave.bed() != b_new:
                         raise RuntimeError(f"re-stepping to {hi} did not reproduce the pass end")
                     t = hi
                     command = 0.0
                     slave.set_command(command)
                     record(t)
-                    passes_seen = p_new
+                    bed_seen = b_new
                     done += 1
                     closes.append((t, hi - lo, t_open))
                     t_reopen_due = t + pause
@@ -500,7 +482,7 @@ def run(fmu_path=DEFAULT_FMU, dof: int = 1, step: float = 1e-3, passes: int = 3,
                 slave.free_state(state)
                 state = None
                 t = t_next
-                passes_seen = p_new
+                bed_seen = b_new
                 if t_reopen_due is not None and t == t_reopen_due:
                     if done >= passes:
                         record(t)
@@ -518,8 +500,7 @@ def run(fmu_path=DEFAULT_FMU, dof: int = 1, step: float = 1e-3, passes: int = 3,
         if own:
             slave.close()
 
-    dtype = [(c, np.float64) for c in COLUMNS[:-2]] + [("engaged", np.bool_), ("passes", np.int64)]
-    data = np.array(rows, dtype=dtype)
+    data = np.array(rows, dtype=DTYPE)
     result = ControllerResult(dof=dof, step=step, pause=pause, load_case=load_case,
                               n_passes=passes, tolerance=tol, x_step=x_step, data=data,
                               doStep_calls=n_calls, rollbacks=n_rollbacks,
@@ -555,7 +536,7 @@ def run_fmi3(fmu_path=DEFAULT_FMU3, dof: int = 1, step: float = 1e-3, passes: in
         t_open = 0.0
         t_reopen_due = None
         closes = []
-        passes_seen = slave.passes()
+        bed_seen = slave.bed()
         while True:
             t_next = _grid_after(t, step)
             if t_reopen_due is not None and t_reopen_due <= t_next + 1e-12:
@@ -568,14 +549,14 @@ def run_fmi3(fmu_path=DEFAULT_FMU3, dof: int = 1, step: float = 1e-3, passes: in
                 # A zone edge or spool rest at t_reached: react in Event Mode.
                 n_early += t_reached < t_next
                 slave.slave.enterEventMode()
-                p_new = slave.passes()
-                if p_new != passes_seen and command > 0.0:
+                b_new = slave.bed()
+                if b_new != bed_seen and command > 0.0:
                     command = 0.0
                     slave.set("valve_command", command)
                     done += 1
                     closes.append((t_reached, 0.0, t_open))
                     t_reopen_due = t_reached + pause
-                passes_seen = p_new
+                bed_seen = b_new
                 slave.slave.updateDiscreteStates()
                 slave.slave.enterStepMode()
                 t = t_reached
@@ -583,7 +564,7 @@ def run_fmi3(fmu_path=DEFAULT_FMU3, dof: int = 1, step: float = 1e-3, passes: in
                     record(t)
                     continue
             t = t_next
-            passes_seen = slave.passes()
+            bed_seen = slave.bed()
             if t_reopen_due is not None and t == t_reopen_due:
                 if done >= passes:
                     record(t)
@@ -596,8 +577,7 @@ def run_fmi3(fmu_path=DEFAULT_FMU3, dof: int = 1, step: float = 1e-3, passes: in
         slave.stop()
     finally:
         slave.close()
-    dtype = [(c, np.float64) for c in COLUMNS[:-2]] + [("engaged", np.bool_), ("passes", np.int64)]
-    data = np.array(rows, dtype=dtype)
+    data = np.array(rows, dtype=DTYPE)
     result = ControllerResult(dof=dof, step=step, pause=pause, load_case=load_case,
                               n_passes=passes, tolerance=tol, x_step=x_step, data=data,
                               doStep_calls=n_calls, early_returns=n_early,
@@ -714,7 +694,7 @@ def print_summary(res: ControllerResult, file=None) -> None:
 # --- bed selection ------------------------------------------------------------
 
 def bed_target(current: int, bed: int, beds: int | None = None) -> int:
-    """The value of `passes` at which bed `bed` is at the rammer, reached the
+    """The value of the output `bed` at which bed `bed` is at the rammer, reached the
     shortest way from `current`: on a chain of `beds` beds the nearer way
     round (forwards on a tie), on an open chain straight there."""
     if beds is None:
@@ -773,14 +753,15 @@ def select_bed(slave: ConveyorSlave, t: float, bed: int, step: float, record, be
     into the dwell before letting go: released right at the slot's edge,
     the oil compressed by the crank pushes the roller back into the slot.
     Returns (t, doStep calls)."""
-    current = slave.passes()
+    current = slave.bed()
     target = bed_target(current, bed, beds)
-    if target == current and not slave.get("engaged"):
+    if target == current and slave.locked():
         return t, 0
-    direction = 1.0 if target > current or (target == current and slave.get("v_conv") > 0) else -1.0
+    # In a pass `bed` is the bed the conveyor left: on to the next or back to it.
+    direction = 1.0 if target > current or (target == current and slave.get("v_conv") < 0) else -1.0
 
     def arrived():
-        return slave.passes() == target and not slave.get("engaged")
+        return slave.locked() and slave.bed() == target
 
     if hand_torque is None:
         slave.set_command(direction)
@@ -828,8 +809,7 @@ def run_to_bed(fmu_path=DEFAULT_FMU, dof: int = 1, step: float = 1e-3, bed: int 
         slave.stop()
     finally:
         slave.close()
-    dtype = [(c, np.float64) for c in COLUMNS[:-2]] + [("engaged", np.bool_), ("passes", np.int64)]
-    data = np.array(rows, dtype=dtype)
+    data = np.array(rows, dtype=DTYPE)
     return ControllerResult(dof=dof, step=step, pause=pause, load_case=load_case, n_passes=abs(bed),
                             tolerance=tol, x_step=x_step, data=data, doStep_calls=calls,
                             wall_time=_time.perf_counter() - wall0)
@@ -848,7 +828,7 @@ def main(argv=None) -> int:
                     help="FMU tolerance for setupExperiment (default: the FMU's DefaultExperiment)")
     ap.add_argument("--out", default=str(REPO_ROOT / "out"), help="output directory (default out/)")
     ap.add_argument("--bed", type=int, default=None,
-                    help="select this bed (the value of passes there) the shortest way and stop")
+                    help="select this bed (the value of the output bed there) the shortest way and stop")
     ap.add_argument("--beds", type=int, default=None, help="beds on the chain loop (default: open chain)")
     mode = ap.add_mutually_exclusive_group()
     mode.add_argument("--fmi3", action="store_true",
@@ -866,7 +846,7 @@ def main(argv=None) -> int:
         stem = out / f"select_bed{args.bed}_dof{args.dof}_{args.load_case}"
         write_csv(stem.with_suffix(".csv"), res.data)
         d = res.data
-        print(f"bed {args.bed}: passes {d['passes'][-1]}, x_conv {d['x_conv'][-1]:.9f} m "
+        print(f"bed {args.bed}: bed {d['bed'][-1]}, locked {d['locked'][-1]}, x_conv {d['x_conv'][-1]:.9f} m "
               f"= {d['x_conv'][-1] / res.x_step:.9f} x_step, {res.doStep_calls} doStep calls")
         print(f"wrote {stem.with_suffix('.csv')}")
         return 0

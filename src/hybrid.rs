@@ -262,7 +262,7 @@ impl Hybrid {
             }
         }
         if zone != self.mode.zone {
-            self.mode = self.plant.mode_in_zone(zone, self.mode.valve);
+            self.mode = self.plant.next_mode(&self.mode, zone);
             update.zone_changed = true;
         }
         update.next_time_event = self.next_time_event();

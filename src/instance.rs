@@ -494,7 +494,9 @@ impl Instance {
                     Err(reason) => return Err(self.cannot_compute(call, var, &reason)),
                 }
             }
-            if matches!(slot, Slot::RealOutput(_) | Slot::Engaged | Slot::Passes) && self.cached_outputs.is_none() {
+            if matches!(slot, Slot::RealOutput(_) | Slot::BooleanOutput(_) | Slot::IntegerOutput(_))
+                && self.cached_outputs.is_none()
+            {
                 match self.outputs() {
                     Ok(o) => self.cached_outputs = Some(o),
                     Err(reason) => return Err(self.cannot_compute(call, var, &reason)),
@@ -530,14 +532,16 @@ impl Instance {
         self.get(Call::GetInteger, Kind::Integer, vrs, values, |slot, state, outputs, _| match slot {
             Slot::Dof => state.dof,
             Slot::IntegerParameter(field) => *field(&mut state.params.clone()),
-            Slot::Passes => outputs.expect(COMPUTED).passes.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32,
+            Slot::IntegerOutput(read) => {
+                read(outputs.expect(COMPUTED)).clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32
+            }
             _ => unreachable!("kinds are checked by lookup"),
         })
     }
 
     pub fn get_boolean(&mut self, vrs: &[u32], values: &mut [bool]) -> CallResult<()> {
         self.get(Call::GetBoolean, Kind::Boolean, vrs, values, |slot, _, outputs, _| match slot {
-            Slot::Engaged => outputs.expect(COMPUTED).engaged,
+            Slot::BooleanOutput(read) => read(outputs.expect(COMPUTED)),
             _ => unreachable!("kinds are checked by lookup"),
         })
     }

@@ -151,7 +151,7 @@ impl<M: Conveyor<N>, I: Integrator<N>, const N: usize> Run<M, I, N> {
                 // Start the new zone exactly on its edge.
                 M::set_phi(&mut y, edge);
                 self.solver.jump(y);
-                let new_mode = self.model.plant().mode_in_zone(zone, mode.valve);
+                let new_mode = self.model.plant().next_mode(&mode, zone);
                 self.model.set_mode(new_mode);
                 on_event(Event::Zone {
                     t,
@@ -374,11 +374,13 @@ impl Simulation {
 
 pub(crate) fn encode_mode(w: &mut Writer, mode: &Mode) {
     w.i64(mode.zone);
+    w.i64(mode.bed);
     w.f64s(&[mode.valve.t0, mode.valve.u0, mode.valve.command]);
 }
 
 pub(crate) fn decode_mode(r: &mut Reader, plant: &Plant) -> Result<Mode, DecodeError> {
     let zone = r.i64()?;
+    let bed = r.i64()?;
     let valve = Valve {
         t0: r.finite("valve segment start")?,
         u0: r.finite("spool opening")?,
@@ -389,7 +391,13 @@ pub(crate) fn decode_mode(r: &mut Reader, plant: &Plant) -> Result<Mode, DecodeE
         return Err("the discrete state is out of range".into());
     }
     // The zone's edges follow from the parameters; they are not trusted from the bytes.
-    Ok(plant.mode_in_zone(zone, valve))
+    let mode = plant.mode_in_zone(zone, valve);
+    // In a pass the bed is one of its two ends; locked, the dwell's own.
+    let engaged = crate::model::maltese_cross::Cross::is_engaged(zone);
+    if !(bed == mode.bed || engaged && bed == mode.bed + 1) {
+        return Err("the bed does not belong to the zone".into());
+    }
+    Ok(Mode { bed, ..mode })
 }
 
 impl<M: Conveyor<N>, I: Integrator<N>, const N: usize> Run<M, I, N> {

@@ -18,7 +18,7 @@ const MAGIC: &[u8; 8] = b"ShConvSt";
 /// and the Model Exchange state. Version 4: the standard (FMI 2.0 or 3.0) and
 /// the simulation's last event time. Version 5: the rigid model's dense
 /// output as Tsitouras' polynomial in θ (Dormand–Prince's form before).
-pub const FORMAT_VERSION: u64 = 5;
+pub const FORMAT_VERSION: u64 = 6;
 
 /// A snapshot on its way to or from bytes.
 #[derive(Clone, Copy, Debug)]

@@ -74,8 +74,8 @@ pub enum Slot {
     State(usize),
     /// The derivative of the continuous state at this place.
     Derivative(usize),
-    Engaged,
-    Passes,
+    BooleanOutput(fn(&Outputs) -> bool),
+    IntegerOutput(fn(&Outputs) -> i64),
     /// An event indicator, by its place in the indicator vector.
     EventIndicator(usize),
     /// The independent variable.
@@ -149,8 +149,8 @@ pub fn slot(var: Var) -> Slot {
         Var::R2 => RealOutput(|o| o.r2),
         Var::valve_opening => RealOutput(|o| o.valve_opening),
         Var::P_M => RealOutput(|o| o.p_m),
-        Var::engaged => Engaged,
-        Var::passes => Passes,
+        Var::engaged => BooleanOutput(|o| o.engaged),
+        Var::passes => IntegerOutput(|o| o.passes),
         Var::i_hand => RealParameter(|p| &mut p.i_hand),
         Var::Q_G_max => Input(|i| &mut i.q_g_max),
         Var::M_hand => Input(|i| &mut i.m_hand),
@@ -169,6 +169,8 @@ pub fn slot(var: Var) -> Slot {
         Var::zone_edge_lower => EventIndicator(0),
         Var::zone_edge_upper => EventIndicator(1),
         Var::time => Time,
+        Var::locked => BooleanOutput(|o| o.locked),
+        Var::bed => IntegerOutput(|o| o.bed),
     }
 }
 
@@ -292,8 +294,8 @@ mod tests {
                     | (Slot::Calculated(_), Kind::Real, Causality::CalculatedParameter)
                     | (Slot::ValveCommand | Slot::Input(_), Kind::Real, Causality::Input)
                     | (Slot::RealOutput(_), Kind::Real, Causality::Output)
-                    | (Slot::Engaged, Kind::Boolean, Causality::Output)
-                    | (Slot::Passes, Kind::Integer, Causality::Output)
+                    | (Slot::BooleanOutput(_), Kind::Boolean, Causality::Output)
+                    | (Slot::IntegerOutput(_), Kind::Integer, Causality::Output)
                     | (Slot::State(_) | Slot::Derivative(_) | Slot::EventIndicator(_), Kind::Real, Causality::Local)
                     | (Slot::Time, Kind::Real, Causality::Independent)
             );

@@ -112,6 +112,9 @@ pub struct Plant {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Mode {
     pub zone: i64,
+    /// The bed the cross holds, or in a pass the one the conveyor left: the
+    /// only part of the mode that depends on the way the drive came.
+    pub bed: i64,
     /// Motor angles of the zone's edges.
     pub zone_lo: f64,
     pub zone_hi: f64,
@@ -169,6 +172,10 @@ pub struct Outputs {
     pub f_f: f64,
     pub engaged: bool,
     pub passes: i64,
+    /// No roller in a slot: the cross holds the conveyor on a bed.
+    pub locked: bool,
+    /// The bed at the rammer (see [`Mode::bed`]).
+    pub bed: i64,
 }
 
 impl Plant {
@@ -214,9 +221,22 @@ impl Plant {
         self.mode_in_zone(self.cross.zone_of(phi1), valve)
     }
 
+    /// The mode of a drive that starts in `zone`: inside a pass the bed
+    /// counts as the one behind the conveyor.
     pub fn mode_in_zone(&self, zone: i64, valve: Valve) -> Mode {
         let (zone_lo, zone_hi) = self.cross.zone_bounds(zone);
-        Mode { zone, zone_lo, zone_hi, valve }
+        Mode { zone, bed: self.cross.passes(zone), zone_lo, zone_hi, valve }
+    }
+
+    /// The mode after the motor angle moved from `from`'s zone into `zone`:
+    /// the bed is that of the last dwell on the way, so it changes only when
+    /// the cross locks, the same bed by the same number either way.
+    pub fn next_mode(&self, from: &Mode, zone: i64) -> Mode {
+        let mut mode = self.mode_in_zone(zone, from.valve);
+        if Cross::is_engaged(zone) {
+            mode.bed = if zone == from.zone { from.bed } else { self.cross.passes(zone - (zone - from.zone).signum()) };
+        }
+        mode
     }
 
     #[inline(always)]
@@ -337,6 +357,8 @@ impl Plant {
             f_f: self.f_f,
             engaged: Cross::is_engaged(mode.zone),
             passes: self.cross.passes(mode.zone),
+            locked: !Cross::is_engaged(mode.zone),
+            bed: mode.bed,
             ..Outputs::default()
         }
     }
@@ -388,6 +410,39 @@ mod tests {
                 assert_eq!(sign.to_bits(), expected.to_bits(), "tanh at v/v_eps = {x}");
                 assert_eq!(slope, (1.0 - expected * expected) * (1.0 / v_eps), "slope at v/v_eps = {x}");
             }
+        }
+    }
+
+    #[test]
+    fn the_bed_changes_only_where_the_cross_locks_and_names_a_bed_alike_both_ways() {
+        let plant = Plant::new(start_params().0, Dof::One).unwrap();
+        let valve = Valve { t0: 0.0, u0: 0.0, command: 1.0 };
+        let walk = |zones: &[i64]| -> Vec<(bool, i64)> {
+            let mut mode = plant.mode_in_zone(zones[0], valve);
+            let mut seen = vec![(!Cross::is_engaged(mode.zone), mode.bed)];
+            for &zone in &zones[1..] {
+                mode = plant.next_mode(&mode, zone);
+                seen.push((!Cross::is_engaged(mode.zone), mode.bed));
+            }
+            seen
+        };
+        // Zone 0 is the first pass (the default start), zone 2k+1 the dwell after pass k.
+        let forward = walk(&[0, 1, 2, 3]);
+        assert_eq!(forward, [(false, 0), (true, 1), (false, 1), (true, 2)]);
+        let backward = walk(&[3, 2, 1, 0, -1]);
+        assert_eq!(backward, [(true, 2), (false, 2), (true, 1), (false, 1), (true, 0)]);
+        // A pass begun and given up keeps its bed; a skipped dwell still counts.
+        assert_eq!(walk(&[1, 2, 1]), [(true, 1), (false, 1), (true, 1)]);
+        assert_eq!(walk(&[3, 2, 3]), [(true, 2), (false, 2), (true, 2)]);
+        assert_eq!(walk(&[0, 2]), [(false, 0), (false, 1)]);
+        assert_eq!(walk(&[4, 2]), [(false, 2), (false, 2)]);
+        // Locked, the bed is the conveyor's place in pitches, whichever way it came.
+        let pitch = plant.params.x_step();
+        for dwell in [-3, -1, 1, 3, 5] {
+            let phi = 0.5 * (plant.cross.zone_bounds(dwell).0 + plant.cross.zone_bounds(dwell).1);
+            let beta = plant.cross.angles(dwell, phi).beta - plant.cross.beta_at_zero();
+            let x = plant.i_const / plant.params.i13 * beta;
+            assert!((x - plant.mode_in_zone(dwell, valve).bed as f64 * pitch).abs() < 1e-12, "dwell {dwell}");
         }
     }
 }

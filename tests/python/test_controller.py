@@ -7,7 +7,7 @@ under that control (model documentation §8.3) and that the master's results do 
 depend on its communication grid.
 
 Runs (per dof, all empty_clean):
-  main:  3 passes, pause 2 s, step 1e-3, FMU event log captured
+  main:  3 passes, pause 2 s, step 1e-3
   grid:  2 passes, pause 0.5 s, steps 1e-2, 1e-3, 1e-4
 """
 
@@ -58,7 +58,7 @@ def runs(fmu):
     def get(dof, step, passes, pause):
         key = (dof, step, passes, pause)
         if key not in cache:
-            slave = _slave(fmu, log_events=True)
+            slave = _slave(fmu)
             res = vc.run(dof=dof, step=step, passes=passes, pause=pause, slave=slave)
             cache[key] = (res, slave)
         return cache[key]
@@ -162,16 +162,17 @@ def test_states_are_freed(runs, dof):
 # --- event-exact switching -----------------------------------------------------
 
 @pytest.mark.parametrize("dof", DOFS)
-def test_switch_time_brackets_the_fmu_event(runs, dof):
-    """The located switching time lies within 1e-6 s after the FMU's own event time.
+def test_switch_time_brackets_the_fmu_event(runs, fmu, dof):
+    """The located switching time lies within 1e-6 s after the pass end.
 
-    The FMU logs the pass end (logEvents, 9 decimals); the bisection's upper
-    bound must be at or after it and at most 1e-6 s (+ log rounding) later.
+    The pass end is taken from the FMI 3.0 FMU's early return, which stops
+    fmi3DoStep at the located event itself (no rollback, no bisection): the
+    bisection's upper bound must be at or after it and at most 1e-6 s later.
     """
-    res, slave = main_run(runs, dof)
-    events = slave.pass_end_events()
-    assert len(events) == MAIN["passes"], events
-    for c, t_ev in zip(res.cycles, events):
+    res, _ = main_run(runs, dof)
+    exact = vc.run_fmi3(fmu[0].with_name("ShellConveyor-fmi3.fmu"), dof=dof, **MAIN)
+    assert len(exact.cycles) == len(res.cycles) == MAIN["passes"]
+    for c, t_ev in zip(res.cycles, exact.switch_times):
         assert c.bracket <= vc.SWITCH_TOLERANCE
         assert t_ev - 1e-9 <= c.t_close <= t_ev + vc.SWITCH_TOLERANCE + 1e-9, (c.t_close, t_ev)
 
@@ -292,5 +293,5 @@ def test_cli_writes_csv_and_png(fmu, tmp_path, capsys):
     png = tmp_path / "valve_controller_dof1_empty_clean.png"
     assert csv.is_file() and png.is_file() and png.stat().st_size > 10_000
     header = csv.read_text().splitlines()[0].split(",")
-    for name in ("time", "x_conv", "omega1", "p1", "p2", "valve_opening", "valve_command", "passes"):
+    for name in ("time", "x_conv", "omega1", "p1", "p2", "valve_opening", "valve_command", "passes", "locked", "bed"):
         assert name in header
