@@ -46,12 +46,12 @@ def test_a_step_beyond_the_bound_is_discarded_and_a_restored_state_goes_on(fmu_p
         assert slave.get("bed") > 100  # the valve stayed open: ~3.3 s a bed
 
 
-def test_fmi2_discard_message_names_the_bound(fmu_path, capfd):
-    with vc.ConveyorSlave(fmu_path) as slave:
+def test_fmi2_discard_message_names_the_bound(fmu_path):
+    with vc.ConveyorSlave(fmu_path, log_events=True) as slave:
         started(slave, 1, 1.0)
         with pytest.raises(Exception):
             slave.slave.doStep(0.0, 1e6)
-    assert "more than 2000000 integrator steps" in capfd.readouterr().out
+        assert any("more than 2000000 integrator steps" in m for m in slave.log), slave.log[-3:]
 
 
 def test_fmi3_discards_the_same_step(fmu3_path):  # noqa: F811
