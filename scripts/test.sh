@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Runs every test: formatting and lints, the Rust model and C-API tests (FMI 2.0
 # and 3.0), the C-API lifecycle under valgrind, the fmpy tests against both
-# packed FMUs (dist/ShellConveyor.fmu, dist/ShellConveyor-fmi3.fmu), the
+# packed FMUs (dist/ShellConveyor.fmu, dist/ShellConveyor-fmi3.fmu), Model
+# Exchange in a CVODE loop like fmusim's, the
 # same FMU run by two independent importers (fmi-sim, fmi-rs), and the
 # Windows x86-64 and Linux aarch64 binaries under wine and qemu-user
 # (tests/python/test_cross_platform.py; skipped with --host-only or
@@ -48,6 +49,19 @@ bash scripts/build_fmu.sh
 .venv/bin/fmpy validate dist/ShellConveyor.fmu
 .venv/bin/fmpy validate dist/ShellConveyor-fmi3.fmu
 .venv/bin/python -m pytest tests/python -q --ignore=tests/python/test_importers.py
+
+echo "== Model Exchange in fmusim's CVODE loop (tests/importers/cvode_me) against Co-Simulation"
+# SUNDIALS is built from sundials-sys's bundled sources (cmake), once per
+# machine into the importers' cache (cold: about 2 minutes on 2 cores).
+if ! command -v cmake >/dev/null; then
+  sudo_cmd=""
+  [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"
+  $sudo_cmd apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq cmake >/dev/null
+fi
+importers_dir=${XDG_CACHE_HOME:-$HOME/.cache}/shell-conveyor-importers
+cargo build --release --locked --quiet -p cvode-me --target-dir "$importers_dir"
+"$importers_dir/release/cvode-me" target/release/libshell_conveyor.so modelDescription/modelDescription.xml scripts/ssp
 
 echo "== Second importers: fmi-sim and fmi-rs against fmpy"
 bash scripts/importers.sh

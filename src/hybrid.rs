@@ -39,9 +39,12 @@ const TWO_DOF_SLOTS: [usize; 6] = [PHI1, OMEGA1, TWIST, TWIST_RATE, P1, P2];
 /// What an event iteration changed.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EventUpdate {
-    /// Some continuous state was reset (only then: an importer reinitialises
-    /// its integrator on it).
+    /// Some continuous state was reset.
     pub states_changed: bool,
+    /// The right-hand side jumps here, so an integrator must restart: a
+    /// multistep method's history describes the old mode, and with it the
+    /// error test fails at every step size.
+    pub restart: bool,
     /// The next time event, if one is known.
     pub next_time_event: Option<f64>,
     /// The zone changed (a roller entered or left a slot).
@@ -237,8 +240,13 @@ impl Hybrid {
     /// far the integrator stepped past an edge), and the spool's next segment
     /// once its kink time is reached (at rest, or on from the centre).
     pub fn update(&mut self, t: f64, x: &mut States) -> EventUpdate {
-        let mut update =
-            EventUpdate { states_changed: false, next_time_event: None, zone_changed: false, spool_kink: false };
+        let mut update = EventUpdate {
+            states_changed: false,
+            restart: false,
+            next_time_event: None,
+            zone_changed: false,
+            spool_kink: false,
+        };
         if let Some(kink) = self.next_time_event() {
             if t + time_resolution(t) >= kink {
                 let valve = self.mode.valve.after_kink(self.plant.params.t_open);
@@ -247,7 +255,9 @@ impl Hybrid {
                     x[SPOOL] = valve.u0;
                     update.states_changed = true;
                 }
+                // der(valve_opening) jumps from ±1/t_open to 0 or on.
                 update.spool_kink = true;
+                update.restart = true;
             }
         }
         let (phi, omega) = (x[PHI1], x[OMEGA1]);
@@ -264,6 +274,10 @@ impl Hybrid {
         if zone != self.mode.zone {
             self.mode = self.plant.mode_in_zone(zone, self.mode.valve);
             update.zone_changed = true;
+            // der(shaft_twist_rate) holds the cross side's acceleration
+            // i13·i3'·omega1², and i3' jumps at the edge (by about 36 rad/s²
+            // at a pass end). The 1-DOF right-hand side stays continuous.
+            update.restart |= self.plant.dof == Dof::Two;
         }
         update.next_time_event = self.next_time_event();
         update

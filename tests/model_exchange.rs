@@ -10,7 +10,9 @@ use fmi_sys::fmi2::*;
 
 const NX: usize = 7;
 const PHI1: usize = 0;
+const OMEGA1: usize = 1;
 const P1: usize = 2;
+const TWIST_RATE: usize = 5;
 const SPOOL: usize = 6;
 
 const FULL_DIRTY: [(&str, f64); 3] = [("m_conveyor", 591.0), ("F_N", 5886.0), ("f", 4250.0 / 5886.0)];
@@ -257,7 +259,7 @@ fn directional_derivatives_match_finite_differences_of_the_derivatives() {
 }
 
 #[test]
-fn the_event_iteration_reports_changed_states_only_when_they_change() {
+fn the_event_iteration_reports_changed_states_and_spool_kinks_not_one_dof_zone_changes() {
     let mut me = Importer::new("flags", &EMPTY_CLEAN, 1);
     assert_eq!(me.next_time_event, Some(0.04), "the spool opens in t_open from t = 0");
     assert_eq!(me.states_changed, 0);
@@ -273,7 +275,7 @@ fn the_event_iteration_reports_changed_states_only_when_they_change() {
     }
     assert_eq!(me.states()[SPOOL], 1.0);
     assert_eq!(me.states_changed, 1, "the reset of the spool is reported");
-    // Zone edges change the mode, never the states.
+    // 1-DOF zone edges change the mode, never the states or the right-hand side.
     let before = me.states_changed;
     while me.t < 4.0 {
         me.step(1e-3);
@@ -283,11 +285,60 @@ fn the_event_iteration_reports_changed_states_only_when_they_change() {
     assert!(me.next_time_event.is_none(), "the spool rests at its command");
 }
 
+/// An event iteration at time t with the states x; its valuesOfContinuousStatesChanged.
+fn event_at(me: &mut Importer, t: f64, x: &[f64; NX]) -> bool {
+    me.derivatives_at(t, x);
+    // SAFETY: live instance.
+    assert_eq!(unsafe { me.slave.lib.fmi2EnterEventMode(me.slave.c) }, OK);
+    me.event_iteration().valuesOfContinuousStatesChanged != 0
+}
+
+#[test]
+fn at_a_pass_end_the_two_dof_right_hand_side_jumps_and_the_integrator_is_told_to_restart() {
+    // The cross side's acceleration i13·i3'·omega1² is part of
+    // der(shaft_twist_rate); i3' (eq. 4) jumps to 0 where the roller leaves.
+    let (mu, alpha_e, i13, omega) = (2.0f64, std::f64::consts::FRAC_PI_3, 1.0 / 160.0, 100.0);
+    let di3 = mu * alpha_e.sin() * (1.0 - mu * mu) / (mu * mu - 2.0 * mu * alpha_e.cos() + 1.0).powi(2);
+    let expected_jump = i13 * di3 * omega * omega;
+    for dof in [1, 2] {
+        let mut me = Importer::new(&format!("pass-end-{dof}"), &FULL_DIRTY, dof);
+        let mut x = me.states();
+        x[SPOOL] = 1.0;
+        x[OMEGA1] = omega;
+        x[PHI1] = 300.0;
+        assert!(event_at(&mut me, 0.5, &x), "the spool's kink: der(valve_opening) jumps to 0");
+        me.derivatives_at(0.5, &x);
+        x[PHI1] += me.indicators()[1]; // onto the upper edge of the engagement
+        loop {
+            me.derivatives_at(0.5, &x);
+            if me.indicators()[1] < 0.0 {
+                break;
+            }
+            x[PHI1] = x[PHI1].next_up();
+        }
+        // Just past the edge: the old zone's formulas, then the new one's.
+        let before = me.derivatives_at(0.5, &x);
+        let restart = event_at(&mut me, 0.5, &x);
+        assert_eq!(me.slave.integer("passes"), 1);
+        let after = me.derivatives_at(0.5, &x);
+        let jump: [f64; NX] = std::array::from_fn(|i| before[i] - after[i]);
+        if dof == 2 {
+            assert!((jump[TWIST_RATE] - expected_jump).abs() < 1e-9 * expected_jump.abs(), "{jump:?}");
+            assert!(restart, "a multistep integrator must not carry its history across the jump");
+        } else {
+            assert!(jump.iter().all(|d| d.abs() < 1e-9), "1-DOF stays continuous: {jump:?}");
+            assert!(!restart, "nothing jumps, nothing to restart");
+        }
+        assert!(jump[..TWIST_RATE].iter().chain(&jump[TWIST_RATE + 1..]).all(|d| d.abs() < 1e-9), "{jump:?}");
+    }
+}
+
 #[test]
 fn a_step_far_across_edges_lands_in_the_zone_of_the_angle() {
     let me = Importer::new("far-step", &EMPTY_CLEAN, 1);
     let per_pass = 160.0 * std::f64::consts::PI;
-    for (fraction, passes, engaged) in [(2.5, 2, true), (2.8, 3, false), (-0.2, 0, false)] {
+    for (i, (fraction, passes, engaged)) in [(2.5, 2, true), (2.8, 3, false), (-0.2, 0, false)].into_iter().enumerate()
+    {
         let mut x = me.states();
         x[PHI1] = fraction * per_pass;
         x[SPOOL] = 1.0;
@@ -306,7 +357,9 @@ fn a_step_far_across_edges_lands_in_the_zone_of_the_angle() {
         unsafe { me.slave.lib.fmi2GetBoolean(me.slave.c, &vr("engaged"), 1, &mut flag) };
         assert_eq!(flag != 0, engaged, "phi1 = {fraction} passes");
         assert!(me.indicators().iter().all(|&z| z >= 0.0), "inside the new zone");
-        assert_eq!(info.valuesOfContinuousStatesChanged, 0);
+        // Only the first event passes the spool's kink (der(valve_opening)
+        // jumps there); the 1-DOF zone changes keep the right-hand side continuous.
+        assert_eq!(info.valuesOfContinuousStatesChanged != 0, i == 0);
     }
 }
 

@@ -96,7 +96,9 @@ impl Instance {
             new_discrete_states_needed: false,
             terminate_simulation: false,
             nominals_of_continuous_states_changed: false,
-            values_of_continuous_states_changed: update.states_changed,
+            // Also where the right-hand side jumps: importers restart their
+            // integrators on this flag only (fmusim's CVODE loop does so).
+            values_of_continuous_states_changed: update.states_changed || update.restart,
             next_event_time: update.next_time_event,
         })
     }
