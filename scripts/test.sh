@@ -52,7 +52,7 @@ bash scripts/build_fmu.sh
 
 echo "== Model Exchange in fmusim's CVODE loop (tests/importers/cvode_me) against Co-Simulation"
 # SUNDIALS is built from sundials-sys's bundled sources (cmake), once per
-# machine into the importers' cache (cold: about 2 minutes on 2 cores).
+# machine into the importers' cache (cold: 2-5 minutes on 2 cores; the run: about 1 s).
 if ! command -v cmake >/dev/null; then
   sudo_cmd=""
   [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"
