@@ -28,7 +28,14 @@ struct Variable {
     start: Option<String>,
     /// 1-based index of the state this variable is the derivative of.
     derivative: Option<usize>,
+    /// A state the event update may change.
+    reinit: bool,
+    min: Option<String>,
+    max: Option<String>,
 }
+
+/// A ModelStructure entry: index and dependencies (None: on every known).
+type Unknown = (usize, Option<Vec<usize>>);
 
 #[derive(Debug, Default)]
 struct Description {
@@ -39,10 +46,9 @@ struct Description {
     units: BTreeMap<String, BTreeSet<String>>,
     log_categories: Vec<String>,
     variables: Vec<Variable>,
-    outputs: Vec<usize>,
-    initial_unknowns: Vec<usize>,
-    /// ModelStructure/Derivatives: index and dependencies (None: on everything).
-    derivatives: Vec<(usize, Option<Vec<usize>>)>,
+    outputs: Vec<Unknown>,
+    initial_unknowns: Vec<Unknown>,
+    derivatives: Vec<Unknown>,
     default_tolerance: Option<f64>,
     /// VendorAnnotations: value references of the event indicator variables.
     event_indicators: Vec<u32>,
@@ -153,21 +159,24 @@ fn parse(text: &str) -> Description {
                 variable.display_unit = attr("displayUnit");
                 variable.start = attr("start");
                 variable.derivative = attr("derivative").map(|i| i.parse().expect("derivative must be an index"));
+                variable.reinit = attr("reinit").is_some_and(|r| r == "true");
+                variable.min = attr("min");
+                variable.max = attr("max");
             }
             "Outputs" => in_outputs = !is_empty,
             "InitialUnknowns" => in_initial_unknowns = !is_empty,
             "Derivatives" => in_derivatives = !is_empty,
             "Unknown" => {
                 let index: usize = attr("index").expect("Unknown without index").parse().expect("index");
+                let dependencies = attr("dependencies").map(|list| {
+                    list.split_whitespace().map(|i| i.parse().expect("dependencies must be indices")).collect()
+                });
                 if in_outputs {
-                    description.outputs.push(index);
+                    description.outputs.push((index, dependencies));
                 } else if in_derivatives {
-                    let dependencies = attr("dependencies").map(|list| {
-                        list.split_whitespace().map(|i| i.parse().expect("dependencies must be indices")).collect()
-                    });
                     description.derivatives.push((index, dependencies));
                 } else if in_initial_unknowns {
-                    description.initial_unknowns.push(index);
+                    description.initial_unknowns.push((index, dependencies));
                 }
             }
             _ => {}
@@ -248,23 +257,43 @@ fn check(description: &Description) -> Vec<String> {
             "parameter" | "input" | "calculatedParameter" | "output" | "local" | "independent" => {}
             other => problems.push(format!("{name}: causality {other} is not used by this FMU")),
         }
+        let number = |text: &str| match variable.kind.as_str() {
+            "Real" => text.parse::<f64>().ok().filter(|v| v.is_finite()),
+            "Integer" => text.parse::<i32>().ok().map(f64::from),
+            _ => None,
+        };
         if let Some(start) = &variable.start {
             let parses = match variable.kind.as_str() {
-                "Real" => start.parse::<f64>().is_ok_and(f64::is_finite),
-                "Integer" => start.parse::<i32>().is_ok(),
-                _ => start == "true" || start == "false",
+                "Boolean" => start == "true" || start == "false",
+                _ => number(start).is_some(),
             };
             if !parses {
                 problems.push(format!("{name}: start value {start} is not a {}", variable.kind));
             }
+        }
+        let bounds = [&variable.min, &variable.max].map(|b| b.as_deref().map(|text| (text, number(text))));
+        for (text, value) in bounds.iter().flatten() {
+            if value.is_none() {
+                problems.push(format!("{name}: bound {text} is not a number of its type {}", variable.kind));
+            }
+        }
+        let (low, high) = (bounds[0].and_then(|b| b.1), bounds[1].and_then(|b| b.1));
+        if let Some(start) = variable.start.as_deref().and_then(number) {
+            if low.is_some_and(|low| start < low) || high.is_some_and(|high| start > high) {
+                problems.push(format!("{name}: start value {start} is outside [min, max]"));
+            }
+        }
+        if low.zip(high).is_some_and(|(low, high)| low > high) {
+            problems.push(format!("{name}: min exceeds max"));
         }
     }
     let indices_where = |wanted: &dyn Fn(&Variable) -> bool| -> Vec<usize> {
         (1..=description.variables.len()).filter(|&i| wanted(&description.variables[i - 1])).collect()
     };
     let outputs = indices_where(&|v| v.causality == "output");
-    if description.outputs != outputs {
-        problems.push(format!("ModelStructure/Outputs lists {:?}, the outputs are {outputs:?}", description.outputs));
+    let listed_outputs: Vec<usize> = description.outputs.iter().map(|(i, _)| *i).collect();
+    if listed_outputs != outputs {
+        problems.push(format!("ModelStructure/Outputs lists {listed_outputs:?}, the outputs are {outputs:?}"));
     }
     problems.extend(check_states(description));
     let states: BTreeSet<usize> = description.variables.iter().filter_map(|v| v.derivative).collect();
@@ -277,11 +306,37 @@ fn check(description: &Description) -> Vec<String> {
             exposed && v.initial.as_deref() == Some("calculated")
         })
         .collect();
-    if description.initial_unknowns != initial_unknowns {
-        problems.push(format!(
-            "ModelStructure/InitialUnknowns lists {:?}, expected {initial_unknowns:?}",
-            description.initial_unknowns
-        ));
+    let listed_initial: Vec<usize> = description.initial_unknowns.iter().map(|(i, _)| *i).collect();
+    if listed_initial != initial_unknowns {
+        problems
+            .push(format!("ModelStructure/InitialUnknowns lists {listed_initial:?}, expected {initial_unknowns:?}"));
+    }
+    // Knowns (FMI 2.0 §3.4.8): inputs, states and time in the run; inputs,
+    // time and exact start values in Initialization Mode.
+    let run_knowns: BTreeSet<usize> = indices_where(&|v| matches!(v.causality.as_str(), "input" | "independent"))
+        .into_iter()
+        .chain(states.iter().copied())
+        .collect();
+    let initial_knowns: BTreeSet<usize> = indices_where(&|v| {
+        matches!(v.causality.as_str(), "input" | "independent") || v.initial.as_deref() == Some("exact")
+    })
+    .into_iter()
+    .collect();
+    for (section, unknowns, knowns) in [
+        ("Outputs", &description.outputs, &run_knowns),
+        ("Derivatives", &description.derivatives, &run_knowns),
+        ("InitialUnknowns", &description.initial_unknowns, &initial_knowns),
+    ] {
+        for (index, dependencies) in unknowns {
+            for dependency in dependencies.iter().flatten().filter(|d| !knowns.contains(d)) {
+                problems.push(format!("{section}/Unknown {index}: dependency {dependency} is not a known there"));
+            }
+        }
+    }
+    for (i, variable) in description.variables.iter().enumerate() {
+        if variable.reinit && !states.contains(&(i + 1)) {
+            problems.push(format!("{}: reinit is for continuous states only", variable.name));
+        }
     }
     let independent = indices_where(&|v| v.causality == "independent");
     if independent.len() != 1 {
@@ -355,20 +410,6 @@ fn check_states(description: &Description) -> Vec<String> {
                 if state.kind != "Real" || state.variability != "continuous" {
                     problems.push(format!("{}: a continuous state must be a continuous Real", state.name));
                 }
-            }
-        }
-    }
-    let knowns: BTreeSet<usize> = variables
-        .iter()
-        .filter_map(|v| v.derivative)
-        .chain((1..=variables.len()).filter(|&i| variables[i - 1].causality == "input"))
-        .collect();
-    for (index, dependencies) in &description.derivatives {
-        for dependency in dependencies.iter().flatten() {
-            if !knowns.contains(dependency) {
-                problems.push(format!(
-                    "Derivatives/Unknown {index}: dependency {dependency} is neither a state nor an input"
-                ));
             }
         }
     }
@@ -496,7 +537,7 @@ fn generate_fmi3(description: &Description) -> String {
     let id = &description.model_identifier;
     writeln!(
         w,
-        r#"  <ModelExchange modelIdentifier="{id}" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivative="true" needsCompletedIntegratorStep="false"/>"#
+        r#"  <ModelExchange modelIdentifier="{id}" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivative="true" needsCompletedIntegratorStep="true"/>"#
     )
     .unwrap();
     writeln!(
@@ -519,7 +560,15 @@ fn generate_fmi3(description: &Description) -> String {
         write!(w, r#"    <{element} name="{}" valueReference="{}""#, xml_escape(&v.name), v.vr).unwrap();
         write!(w, r#" description="{}" causality="{}""#, xml_escape(&v.description), v.causality).unwrap();
         write!(w, r#" variability="{}""#, v.variability).unwrap();
-        for (key, value) in [("initial", &v.initial), ("unit", &v.unit), ("displayUnit", &v.display_unit)] {
+        let reinit = v.reinit.then(|| "true".to_string());
+        for (key, value) in [
+            ("initial", &v.initial),
+            ("unit", &v.unit),
+            ("displayUnit", &v.display_unit),
+            ("min", &v.min),
+            ("max", &v.max),
+            ("reinit", &reinit),
+        ] {
             if let Some(value) = value {
                 write!(w, r#" {key}="{}""#, xml_escape(value)).unwrap();
             }
@@ -534,19 +583,19 @@ fn generate_fmi3(description: &Description) -> String {
     }
     writeln!(w, "  </ModelVariables>").unwrap();
     writeln!(w, "  <ModelStructure>").unwrap();
-    for &i in &description.outputs {
-        writeln!(w, r#"    <Output valueReference="{}"/>"#, vr_of(i)).unwrap();
-    }
-    for (i, dependencies) in &description.derivatives {
-        write!(w, r#"    <ContinuousStateDerivative valueReference="{}""#, vr_of(*i)).unwrap();
-        if let Some(dependencies) = dependencies {
-            let vrs: Vec<String> = dependencies.iter().map(|&d| vr_of(d).to_string()).collect();
-            write!(w, r#" dependencies="{}""#, vrs.join(" ")).unwrap();
+    for (element, unknowns) in [
+        ("Output", &description.outputs),
+        ("ContinuousStateDerivative", &description.derivatives),
+        ("InitialUnknown", &description.initial_unknowns),
+    ] {
+        for (i, dependencies) in unknowns {
+            write!(w, r#"    <{element} valueReference="{}""#, vr_of(*i)).unwrap();
+            if let Some(dependencies) = dependencies {
+                let vrs: Vec<String> = dependencies.iter().map(|&d| vr_of(d).to_string()).collect();
+                write!(w, r#" dependencies="{}""#, vrs.join(" ")).unwrap();
+            }
+            writeln!(w, "/>").unwrap();
         }
-        writeln!(w, "/>").unwrap();
-    }
-    for &i in &description.initial_unknowns {
-        writeln!(w, r#"    <InitialUnknown valueReference="{}"/>"#, vr_of(i)).unwrap();
     }
     for vr in &description.event_indicators {
         writeln!(w, r#"    <EventIndicator valueReference="{vr}"/>"#).unwrap();

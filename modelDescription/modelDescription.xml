@@ -7,7 +7,7 @@
   description="Hydraulic drive of a shell conveyor with a Maltese cross (Geneva drive), 1-DOF and 2-DOF models"
   version="0.1.0" generationTool="shell_conveyor" variableNamingConvention="flat" numberOfEventIndicators="2">
   <ModelExchange modelIdentifier="ShellConveyor" needsExecutionTool="false"
-    completedIntegratorStepNotNeeded="true" canBeInstantiatedOnlyOncePerProcess="false"
+    completedIntegratorStepNotNeeded="false" canBeInstantiatedOnlyOncePerProcess="false"
     canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true"
     providesDirectionalDerivative="true"/>
   <CoSimulation modelIdentifier="ShellConveyor" needsExecutionTool="false"
@@ -76,6 +76,9 @@
     <Category name="logStatusWarning" description="Warnings such as a clamped valve command"/>
     <Category name="logStatusError" description="Errors: bad calls, bad arguments, invalid parameters, solver failures"/>
     <Category name="logSolverStatistics" description="Debug: integrator statistics after each communication step"/>
+    <Category name="logStatusDiscard" description="Discards: a step or derivative the FMU cannot give, a status kind it does not provide"/>
+    <Category name="logStatusFatal" description="Fatal: an internal error; the instance cannot be used any more"/>
+    <Category name="logAll" description="All of the categories above"/>
   </LogCategories>
   <DefaultExperiment startTime="0" stopTime="4" stepSize="1e-3" tolerance="1e-6"/>
   <VendorAnnotations>
@@ -92,102 +95,102 @@
     <!-- 1 -->
     <ScalarVariable name="dof" valueReference="1" causality="parameter" variability="fixed" initial="exact"
       description="Model variant: 1 = rigid drive (1-DOF), 2 = flexible shaft behind the cross (2-DOF)">
-      <Integer start="1"/>
+      <Integer start="1" min="1" max="2"/>
     </ScalarVariable>
     <!-- 2 -->
     <ScalarVariable name="V_G" valueReference="2" causality="parameter" variability="fixed" initial="exact"
       description="Geometric displacement of the hydraulic motor per revolution">
-      <Real unit="m3" displayUnit="cm3" start="32e-6"/>
+      <Real unit="m3" displayUnit="cm3" start="32e-6" min="0"/>
     </ScalarVariable>
     <!-- 3 -->
     <ScalarVariable name="b_D" valueReference="3" causality="parameter" variability="fixed" initial="exact"
       description="Viscous damping of the drive, reduced to the motor shaft">
-      <Real unit="N.m.s/rad" start="0.036"/>
+      <Real unit="N.m.s/rad" start="0.036" min="0"/>
     </ScalarVariable>
     <!-- 4 -->
     <ScalarVariable name="C1" valueReference="4" causality="parameter" variability="fixed" initial="exact"
       description="Hydraulic capacity of the inlet line (distributor to motor)">
-      <Real unit="m3/Pa" start="8e-12"/>
+      <Real unit="m3/Pa" start="8e-12" min="0"/>
     </ScalarVariable>
     <!-- 5 -->
     <ScalarVariable name="C2" valueReference="5" causality="parameter" variability="fixed" initial="exact"
       description="Hydraulic capacity of the outlet line (motor to distributor)">
-      <Real unit="m3/Pa" start="6e-12"/>
+      <Real unit="m3/Pa" start="6e-12" min="0"/>
     </ScalarVariable>
     <!-- 6 -->
     <ScalarVariable name="Z1" valueReference="6" causality="parameter" variability="fixed" initial="exact"
       description="Leakage coefficient of the inlet line">
-      <Real unit="m3/(s.Pa)" start="1e-12"/>
+      <Real unit="m3/(s.Pa)" start="1e-12" min="0"/>
     </ScalarVariable>
     <!-- 7 -->
     <ScalarVariable name="Z2" valueReference="7" causality="parameter" variability="fixed" initial="exact"
       description="Leakage coefficient of the outlet line">
-      <Real unit="m3/(s.Pa)" start="1e-12"/>
+      <Real unit="m3/(s.Pa)" start="1e-12" min="0"/>
     </ScalarVariable>
     <!-- 8 -->
     <ScalarVariable name="p0" valueReference="8" causality="parameter" variability="fixed" initial="exact"
       description="Tank (return) pressure">
-      <Real unit="Pa" displayUnit="MPa" start="0.6e6"/>
+      <Real unit="Pa" displayUnit="MPa" start="0.6e6" min="0"/>
     </ScalarVariable>
     <!-- 9 -->
     <ScalarVariable name="pG_mean" valueReference="9" causality="input" variability="continuous"
       description="Set pressure of the source (Fig. 23); the ripple pG_amp*sin(pG_omega*t) rides on it; must exceed pG_amp">
-      <Real unit="Pa" displayUnit="MPa" start="4.6e6"/>
+      <Real unit="Pa" displayUnit="MPa" start="4.6e6" min="0"/>
     </ScalarVariable>
     <!-- 10 -->
     <ScalarVariable name="pG_amp" valueReference="10" causality="parameter" variability="fixed" initial="exact"
       description="Amplitude of the supply pressure ripple">
-      <Real unit="Pa" displayUnit="MPa" start="5e3"/>
+      <Real unit="Pa" displayUnit="MPa" start="5e3" min="0"/>
     </ScalarVariable>
     <!-- 11 -->
     <ScalarVariable name="pG_omega" valueReference="11" causality="parameter" variability="fixed" initial="exact"
       description="Angular frequency of the supply pressure ripple (30*pi)">
-      <Real unit="rad/s" start="94.24777960769379"/>
+      <Real unit="rad/s" start="94.24777960769379" min="0"/>
     </ScalarVariable>
     <!-- 12 -->
     <ScalarVariable name="R1_closed" valueReference="12" causality="parameter" variability="fixed" initial="exact"
       description="Inlet resistance of the distributor at opening 0">
-      <Real unit="Pa.s2/m6" start="2.8e13"/>
+      <Real unit="Pa.s2/m6" start="2.8e13" min="0"/>
     </ScalarVariable>
     <!-- 13 -->
     <ScalarVariable name="R1_open" valueReference="13" causality="parameter" variability="fixed" initial="exact"
       description="Inlet resistance of the distributor at opening 1">
-      <Real unit="Pa.s2/m6" start="9.3e12"/>
+      <Real unit="Pa.s2/m6" start="9.3e12" min="0"/>
     </ScalarVariable>
     <!-- 14 -->
     <ScalarVariable name="R2_closed" valueReference="14" causality="parameter" variability="fixed" initial="exact"
       description="Outlet resistance of the distributor at opening 0">
-      <Real unit="Pa.s2/m6" start="17.35e12"/>
+      <Real unit="Pa.s2/m6" start="17.35e12" min="0"/>
     </ScalarVariable>
     <!-- 15 -->
     <ScalarVariable name="R2_open" valueReference="15" causality="parameter" variability="fixed" initial="exact"
       description="Outlet resistance of the distributor at opening 1">
-      <Real unit="Pa.s2/m6" start="2.45e12"/>
+      <Real unit="Pa.s2/m6" start="2.45e12" min="0"/>
     </ScalarVariable>
     <!-- 16 -->
     <ScalarVariable name="t_open" valueReference="16" causality="parameter" variability="fixed" initial="exact"
       description="Time the distributor spool needs to travel from opening 0 to 1 (and back)">
-      <Real unit="s" start="0.04"/>
+      <Real unit="s" start="0.04" min="0"/>
     </ScalarVariable>
     <!-- 17 -->
     <ScalarVariable name="dp_lam" valueReference="17" causality="parameter" variability="fixed" initial="exact"
       description="Half-width of the laminar band that regularises the orifice square root">
-      <Real unit="Pa" start="1e3"/>
+      <Real unit="Pa" start="1e3" min="0"/>
     </ScalarVariable>
     <!-- 18 -->
     <ScalarVariable name="G_cav" valueReference="18" causality="parameter" variability="fixed" initial="exact"
       description="Conductance of the anti-cavitation inflow from the tank below 0 Pa">
-      <Real unit="m3/(s.Pa)" start="1e-8"/>
+      <Real unit="m3/(s.Pa)" start="1e-8" min="0"/>
     </ScalarVariable>
     <!-- 19 -->
     <ScalarVariable name="n_slots" valueReference="19" causality="parameter" variability="fixed" initial="exact"
       description="Number of slots of the Maltese cross">
-      <Integer start="6"/>
+      <Integer start="6" min="3"/>
     </ScalarVariable>
     <!-- 20 -->
     <ScalarVariable name="n_rollers" valueReference="20" causality="parameter" variability="fixed" initial="exact"
       description="Number of rollers on the driver of the Maltese cross">
-      <Integer start="2"/>
+      <Integer start="2" min="1"/>
     </ScalarVariable>
     <!-- 21 -->
     <ScalarVariable name="alpha0" valueReference="21" causality="parameter" variability="fixed" initial="exact"
@@ -197,62 +200,62 @@
     <!-- 22 -->
     <ScalarVariable name="i13" valueReference="22" causality="parameter" variability="fixed" initial="exact"
       description="Gear ratio from the motor shaft to the driver (driver turns per motor turn)">
-      <Real unit="1" start="0.00625"/>
+      <Real unit="1" start="0.00625" min="0"/>
     </ScalarVariable>
     <!-- 23 -->
     <ScalarVariable name="i_out" valueReference="23" causality="parameter" variability="fixed" initial="exact"
       description="Chain-wheel turns per turn of the cross">
-      <Real unit="1" start="2"/>
+      <Real unit="1" start="2" min="0"/>
     </ScalarVariable>
     <!-- 24 -->
     <ScalarVariable name="r10" valueReference="24" causality="parameter" variability="fixed" initial="exact"
       description="Pitch radius of the chain wheel">
-      <Real unit="m" start="0.09"/>
+      <Real unit="m" start="0.09" min="0"/>
     </ScalarVariable>
     <!-- 25 -->
     <ScalarVariable name="I_M1" valueReference="25" causality="parameter" variability="fixed" initial="exact"
       description="Inertia of everything up to the driver, reduced to the motor shaft">
-      <Real unit="kg.m2" start="0.00327"/>
+      <Real unit="kg.m2" start="0.00327" min="0"/>
     </ScalarVariable>
     <!-- 26 -->
     <ScalarVariable name="I_a" valueReference="26" causality="parameter" variability="fixed" initial="exact"
       description="Inertia between cross and flexible shaft, reduced to the motor shaft at i3 = 1 (2-DOF)">
-      <Real unit="kg.m2" start="0"/>
+      <Real unit="kg.m2" start="0" min="0"/>
     </ScalarVariable>
     <!-- 27 -->
     <ScalarVariable name="I_gears2" valueReference="27" causality="parameter" variability="fixed" initial="exact"
       description="Inertia of the gears behind the cross, reduced to the motor shaft at i3 = 1">
-      <Real unit="kg.m2" start="0"/>
+      <Real unit="kg.m2" start="0" min="0"/>
     </ScalarVariable>
     <!-- 28 -->
     <ScalarVariable name="m_conveyor" valueReference="28" causality="parameter" variability="fixed" initial="exact"
       description="Mass of chain, beds and shells">
-      <Real unit="kg" start="147.75"/>
+      <Real unit="kg" start="147.75" min="0"/>
     </ScalarVariable>
     <!-- 29 -->
     <ScalarVariable name="F_N" valueReference="29" causality="input" variability="continuous"
-      description="Normal force in the conveyor guides, from the weight and the vehicle's inclination and vertical acceleration; F_N &lt; 0 is refused (fmi2Error)">
-      <Real unit="N" start="1471.5"/>
+      description="Normal force in the conveyor guides, from the weight and the vehicle's inclination and vertical acceleration; F_N &lt; 0 is clamped to 0 with a warning">
+      <Real unit="N" start="1471.5" min="0"/>
     </ScalarVariable>
     <!-- 30 -->
     <ScalarVariable name="f" valueReference="30" causality="parameter" variability="fixed" initial="exact"
       description="Friction coefficient in the conveyor guides">
-      <Real unit="1" start="0.06795786612300374"/>
+      <Real unit="1" start="0.06795786612300374" min="0"/>
     </ScalarVariable>
     <!-- 31 -->
     <ScalarVariable name="v_eps" valueReference="31" causality="parameter" variability="fixed" initial="exact"
       description="Velocity scale of the regularised friction sign tanh(v/v_eps)">
-      <Real unit="m/s" start="1e-4"/>
+      <Real unit="m/s" start="1e-4" min="0"/>
     </ScalarVariable>
     <!-- 32 -->
     <ScalarVariable name="k_t" valueReference="32" causality="parameter" variability="fixed" initial="exact"
       description="Torsional stiffness of the flexible shaft, reduced to the motor shaft (2-DOF)">
-      <Real unit="N.m/rad" start="58000"/>
+      <Real unit="N.m/rad" start="58000" min="0"/>
     </ScalarVariable>
     <!-- 33 -->
     <ScalarVariable name="b_t" valueReference="33" causality="parameter" variability="fixed" initial="exact"
       description="Damping of the flexible shaft, reduced to the motor shaft (2-DOF)">
-      <Real unit="N.m.s/rad" start="96"/>
+      <Real unit="N.m.s/rad" start="96" min="0"/>
     </ScalarVariable>
     <!-- 34 -->
     <ScalarVariable name="mu" valueReference="101" causality="calculatedParameter" variability="fixed" initial="calculated"
@@ -282,7 +285,7 @@
     <!-- 39 -->
     <ScalarVariable name="valve_command" valueReference="201" causality="input" variability="discrete"
       description="Reversible 4/3 distributor: 1 forward fully open, -1 backward fully open, 0 centre (supply blocked, lines to tank); the spool follows at the rate 1/t_open; outside [-1, 1] clamped with a warning">
-      <Real unit="1" start="1"/>
+      <Real unit="1" start="1" min="-1" max="1"/>
     </ScalarVariable>
     <!-- 40 -->
     <ScalarVariable name="x_conv" valueReference="301" causality="output" variability="continuous" initial="calculated"
@@ -402,7 +405,7 @@
     <!-- 63 -->
     <ScalarVariable name="valve_opening" valueReference="324" causality="output" variability="continuous" initial="calculated"
       description="Spool opening u of the distributor (0 centre, 1 fully open forward, -1 fully open backward)">
-      <Real unit="1"/>
+      <Real unit="1" reinit="true"/>
     </ScalarVariable>
     <!-- 64 -->
     <ScalarVariable name="P_M" valueReference="325" causality="output" variability="continuous" initial="calculated"
@@ -422,12 +425,12 @@
     <!-- 67 -->
     <ScalarVariable name="i_hand" valueReference="34" causality="parameter" variability="fixed" initial="exact"
       description="Gearing of the emergency hand crank, omega1/omega_hand">
-      <Real unit="1" start="4"/>
+      <Real unit="1" start="4" min="0"/>
     </ScalarVariable>
     <!-- 68 -->
     <ScalarVariable name="Q_G_max" valueReference="202" causality="input" variability="continuous"
       description="Flow limit of the source (Fig. 23): the most it delivers through the valve; the start value 1 m3/s is no limit in practice">
-      <Real unit="m3/s" displayUnit="L/min" start="1.0"/>
+      <Real unit="m3/s" displayUnit="L/min" start="1.0" min="0"/>
     </ScalarVariable>
     <!-- 69 -->
     <ScalarVariable name="M_hand" valueReference="203" causality="input" variability="continuous"
@@ -547,11 +550,11 @@
     <Derivatives>
       <Unknown index="75" dependencies="44"/>
       <Unknown index="76" dependencies="29 43 44 56 57 69 73 74"/>
-      <Unknown index="77" dependencies="9 44 56 63 68"/>
-      <Unknown index="78" dependencies="9 44 57 63 68"/>
+      <Unknown index="77" dependencies="9 44 56 63 68 84"/>
+      <Unknown index="78" dependencies="9 44 57 63 68 84"/>
       <Unknown index="79" dependencies="74"/>
       <Unknown index="80" dependencies="29 43 44 56 57 69 73 74"/>
-      <Unknown index="81" dependencies=""/>
+      <Unknown index="81" dependencies="39"/>
     </Derivatives>
     <InitialUnknowns>
       <Unknown index="34"/>

@@ -62,22 +62,24 @@ fn c_string(text: &str) -> CString {
 impl Log for CallbackLogger {
     fn log(&self, status: Status, category: &str, message: &str) {
         let category = c_string(category);
-        let message = c_string(message);
+        // The text itself is the format, '%' doubled: loggers that never
+        // read varargs (plain ctypes callbacks, some tools) still show it.
+        let format = c_string(&message.replace('%', "%%"));
         // SAFETY: the importer gave a logger that stays valid for the
         // instance's lifetime; all strings are NUL-terminated and outlive the
-        // call; the constant "%s" format consumes exactly the one `char *`
-        // that follows, so a '%' in the message is never interpreted.
+        // call; the format has no conversion left ('%' is doubled), so the
+        // logger reads no vararg.
         unsafe {
-            (self.logger)(
-                self.environment,
-                self.name.as_ptr(),
-                to_fmi(status),
-                category.as_ptr(),
-                c"%s".as_ptr(),
-                message.as_ptr(),
-            )
+            (self.logger)(self.environment, self.name.as_ptr(), to_fmi(status), category.as_ptr(), format.as_ptr())
         }
     }
+}
+
+/// Where messages go when the importer gave no logger: nowhere.
+pub(crate) struct Silent;
+
+impl Log for Silent {
+    fn log(&self, _status: Status, _category: &str, _message: &str) {}
 }
 
 fn to_fmi(status: Status) -> fmi2Status {
@@ -240,15 +242,16 @@ pub unsafe extern "C" fn fmi2Instantiate(
         // SAFETY: non-NULL and aligned; the importer passes a valid struct
         // that outlives the instance (FMI 2.0 §2.1.5).
         let functions = unsafe { &*functions };
-        let Some(logger) = functions.logger else {
-            return std::ptr::null_mut();
-        };
         // SAFETY: instance_name is NULL or a NUL-terminated string.
         let name = unsafe { text(instance_name) }.unwrap_or("");
-        let log = CallbackLogger {
-            logger,
-            environment: functions.componentEnvironment,
-            name: c_string(if name.is_empty() { "ShellConveyor" } else { name }),
+        // Without a logger the instance works and stays silent.
+        let log: Box<dyn Log> = match functions.logger {
+            Some(logger) => Box::new(CallbackLogger {
+                logger,
+                environment: functions.componentEnvironment,
+                name: c_string(if name.is_empty() { "ShellConveyor" } else { name }),
+            }),
+            None => Box::new(Silent),
         };
         let refuse = |message: String| {
             log.log(Status::Error, LOG_CATEGORIES[2], &format!("fmi2Instantiate: {message}"));
@@ -268,7 +271,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
             Some(guid) if guid == GUID => {}
             guid => return refuse(format!("fmuGUID = {guid:?} does not match {GUID}")),
         }
-        let instance = Instance::new(name, interface, Box::new(log), logging_on != 0);
+        let instance = Instance::new(name, interface, log, logging_on != 0);
         Box::into_raw(Box::new(Component { tag: INSTANCE_TAG, instance })).cast()
     });
     result.unwrap_or(std::ptr::null_mut())
@@ -309,7 +312,7 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
                     None => return to_fmi(instance.fail(Call::SetDebugLogging, "a category is NULL or not UTF-8")),
                 }
             }
-            status_of(instance.set_debug_logging(logging_on != 0, &names))
+            to_fmi(instance.set_debug_logging(logging_on != 0, &names).unwrap_or_else(|status| status))
         })
     }
 }

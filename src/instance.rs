@@ -24,7 +24,7 @@ use crate::model::{Dof, Inputs, Outputs, Params, Plant};
 use crate::simulation::{Event, Simulation};
 use crate::state::{self, SavedState};
 use crate::variables::{
-    slot, start_inputs, start_params, Causality, Kind, Slot, Var, Variability, DEFAULT_TOLERANCE, LOG_CATEGORIES,
+    slot, start_inputs, start_params, Causality, Kind, Slot, Var, DEFAULT_TOLERANCE, LOG_CATEGORIES,
 };
 
 /// Status of a call, as FMI knows it.
@@ -81,7 +81,12 @@ pub enum Category {
     Warning = 1,
     Error = 2,
     SolverStatistics = 3,
+    Discard = 4,
+    Fatal = 5,
 }
+
+/// The category that stands for all the others (FMI 3.0 §2.4.5 names it).
+const LOG_ALL: &str = "logAll";
 
 /// What a call failed with: its status and, already logged, nothing more.
 pub type CallResult<T> = Result<T, Status>;
@@ -133,8 +138,8 @@ pub struct Instance {
     /// Outputs at the current time, computed by the first getter after a
     /// change (importers read Reals, Integers and Booleans separately).
     cached_outputs: Option<Outputs>,
-    /// A discrete input was set in Continuous-Time Mode and said so.
-    discrete_input_warned: bool,
+    /// F_N < 0 was clamped and said so.
+    normal_force_warned: bool,
 }
 
 /// The model at the current time as states and derivatives, for the
@@ -194,7 +199,7 @@ impl Instance {
             categories: [true; LOG_CATEGORIES.len()],
             state: fresh_state(standard, interface),
             cached_outputs: None,
-            discrete_input_warned: false,
+            normal_force_warned: false,
         }
     }
 
@@ -237,7 +242,7 @@ impl Instance {
     /// A panic was caught: nothing about this instance can be trusted.
     pub fn fatal(&mut self, call: &str, message: &str) {
         self.state.phase = Phase::Fatal;
-        self.log(Status::Fatal, Category::Error, &format!("{call}: internal error: {message}"));
+        self.log(Status::Fatal, Category::Fatal, &format!("{call}: internal error: {message}"));
     }
 
     #[inline]
@@ -295,18 +300,23 @@ impl Instance {
         self.fail(call, &format!("illegal call sequence: not allowed in the {phase:?} state"))
     }
 
-    pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> CallResult<()> {
+    pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> CallResult<Status> {
         self.check(Call::SetDebugLogging)?;
         let mut chosen = [false; LOG_CATEGORIES.len()];
+        let mut status = Status::Ok;
         for name in categories {
-            match LOG_CATEGORIES.iter().position(|c| c == name) {
-                Some(i) => chosen[i] = true,
-                None => {
-                    return Err(self.fail(
-                        Call::SetDebugLogging,
-                        &format!("unknown log category {name:?}; the categories are {LOG_CATEGORIES:?}"),
-                    ))
-                }
+            if *name == LOG_ALL {
+                chosen = [true; LOG_CATEGORIES.len()];
+            } else if let Some(i) = LOG_CATEGORIES.iter().position(|c| c == name) {
+                chosen[i] = true;
+            } else {
+                // A tool may send its own standard list: ignore what is not ours.
+                status = Status::Warning;
+                let message = format!(
+                    "{}: unknown log category {name:?} is ignored; the categories are {LOG_CATEGORIES:?}",
+                    self.call_name(Call::SetDebugLogging)
+                );
+                self.log(Status::Warning, Category::Warning, &message);
             }
         }
         // FMI 2.0 §2.1.5: on with no categories is everything; on with
@@ -324,7 +334,7 @@ impl Instance {
             }
         }
         self.logging_on = on || (!categories.is_empty() && self.logging_on);
-        Ok(())
+        Ok(status)
     }
 
     pub fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> CallResult<()> {
@@ -568,33 +578,20 @@ impl Instance {
             if !value.is_finite() {
                 return Err(self.fail(call, &format!("{} = {value} is not finite", Self::describe(var))));
             }
-            if var.info().variability == Variability::Discrete && self.state.phase == Phase::ContinuousTimeMode {
-                // FMI 2.0 changes discrete inputs in Event Mode only. Some
-                // importers set every input at every evaluation, also at
-                // trial times of their root finder: such values are ignored
-                // (applying them would move the input event), with a warning.
-                if value.clamp(-1.0, 1.0) != self.state.inputs.valve_command {
-                    status = status.max(Status::Warning);
-                    if !self.discrete_input_warned {
-                        self.discrete_input_warned = true;
-                        let message = format!(
-                            "{}: {} = {value} in Continuous-Time Mode is ignored: a discrete input takes effect when set in Event Mode (said once per instance)",
-                            self.call_name(call),
-                            Self::describe(var)
-                        );
-                        self.log(Status::Warning, Category::Warning, &message);
-                    }
-                }
-                continue;
-            }
             match slot(var) {
                 Slot::RealParameter(field) => *field(&mut self.state.params) = value,
                 Slot::ValveCommand => status = status.max(self.set_valve_command(value)),
                 Slot::Input(field) => {
                     let mut inputs = self.state.inputs;
+                    let value = if var == Var::F_N { self.clamp_normal_force(value, &mut status) } else { value };
                     *field(&mut inputs) = value;
-                    if let Err(reason) = inputs.validate(&self.state.params) {
-                        return Err(self.fail(call, &format!("{}: {reason}", Self::describe(var))));
+                    // Conditions between variables (pG_mean > pG_amp) wait for
+                    // exitInitializationMode, when all are set; after it
+                    // pG_amp is fixed and each input is checked as it comes.
+                    if self.initialized() {
+                        if let Err(reason) = inputs.validate(&self.state.params) {
+                            return Err(self.fail(call, &format!("{}: {reason}", Self::describe(var))));
+                        }
                     }
                     self.apply_inputs(inputs);
                 }
@@ -604,14 +601,30 @@ impl Instance {
         Ok(status)
     }
 
+    /// F_N < 0 (the conveyor lifts off its guides, e.g. in a bump) is
+    /// clamped to 0 with a warning, as the valve command is.
+    fn clamp_normal_force(&mut self, value: f64, status: &mut Status) -> f64 {
+        if value >= 0.0 {
+            return value;
+        }
+        *status = (*status).max(Status::Warning);
+        if !self.normal_force_warned {
+            self.normal_force_warned = true;
+            let message = format!("F_N = {value} is negative and is clamped to 0: no friction while the conveyor lifts off its guides (said once per instance)");
+            self.log(Status::Warning, Category::Warning, &message);
+        }
+        0.0
+    }
+
     /// Stores the inputs and hands them to the simulation, if there is one.
     fn apply_inputs(&mut self, inputs: Inputs) {
         self.state.inputs = inputs;
         if let Some(simulation) = &mut self.state.simulation {
             simulation.set_inputs(inputs);
         }
+        let held = self.state.phase == Phase::ContinuousTimeMode;
         if let Some(e) = &mut self.state.exchange {
-            if e.hybrid.mode().valve.command != inputs.valve_command {
+            if e.hybrid.mode().valve.command != inputs.valve_command && !held {
                 e.hybrid.set_valve_command(e.t, &e.x, inputs.valve_command);
             }
             e.hybrid.set_inputs(inputs);
@@ -631,6 +644,20 @@ impl Instance {
                     &format!("valve_command = {value} is outside [-1, 1] and is clamped to {clamped} (said once per instance)"),
                 );
             }
+        }
+        if self.state.phase == Phase::ContinuousTimeMode {
+            // FMI changes discrete inputs in Event Mode only; tools set them
+            // in Continuous-Time Mode too. The command is held and applied at
+            // the next event, which fmi2CompletedIntegratorStep asks for.
+            if clamped != self.state.inputs.valve_command {
+                let message = format!(
+                    "valve_command = {clamped} set in Continuous-Time Mode at t = {}: held until the next event",
+                    self.state.exchange.map_or(f64::NAN, |e| e.t)
+                );
+                self.log(Status::Ok, Category::Events, &message);
+            }
+            self.state.inputs.valve_command = clamped;
+            return status;
         }
         self.apply_inputs(Inputs { valve_command: clamped, ..self.state.inputs });
         status

@@ -223,7 +223,6 @@ pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
     if !(tolerance > 0.0 && tolerance < 1.0) {
         return Err("tolerance out of range".into());
     }
-    inputs.validate(&params).map_err(|e| format!("inputs out of range: {e}"))?;
     let plant = || -> Result<Plant, DecodeError> {
         let dof = match dof {
             1 => Dof::One,
@@ -246,6 +245,11 @@ pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
     } else {
         None
     };
+    // Before initialization the inputs may still wait for the parameters
+    // they are checked against (exitInitializationMode checks them).
+    if simulation.is_some() || exchange.is_some() {
+        inputs.validate(&params).map_err(|e| format!("inputs out of range: {e}"))?;
+    }
     let allowed = match interface {
         Interface::CoSimulation => {
             matches!(phase, Phase::Instantiated | Phase::InitializationMode | Phase::StepComplete | Phase::StepFailed)

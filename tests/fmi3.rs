@@ -167,9 +167,6 @@ fn version_and_instantiation_refusals() {
         assert!(lib()
             .fmi3InstantiateModelExchange(name.as_ptr(), null, null, false, false, env, Some(capture))
             .is_null());
-        assert!(lib()
-            .fmi3InstantiateModelExchange(name.as_ptr(), token.as_ptr(), null, false, false, env, None)
-            .is_null());
     }
     let lines: Vec<String> = LINES.lock().unwrap().iter().map(|(_, m)| m.clone()).collect();
     assert!(lines.iter().any(|m| m.contains("instantiationToken") && m.contains("does not match")));
@@ -341,8 +338,8 @@ fn bad_calls_answer_error_with_a_reason() {
         assert!(fmu.last_log().contains("fmi3EnterStepMode: illegal call sequence: not allowed in the Instantiated"));
         assert_eq!(lib().fmi3Reset(fmu.c), OK);
         let mut value = 0.0;
-        assert_eq!(lib().fmi3GetFloat64(fmu.c, &vr("x_conv"), 1, &mut value, 1), ERROR);
-        assert!(fmu.last_log().contains("fmi3GetFloat64: illegal call sequence"));
+        assert_eq!(lib().fmi3GetFloat64(fmu.c, &99_999, 1, &mut value, 1), ERROR);
+        assert!(fmu.last_log().contains("fmi3GetFloat64: unknown value reference 99999"));
         assert_eq!(lib().fmi3Reset(fmu.c), OK);
         assert_eq!(lib().fmi3SetFloat64(fmu.c, &vr("V_G"), 1, &1.0, 2), ERROR);
         assert!(fmu.last_log().contains("nValues = 2"));
@@ -532,5 +529,81 @@ fn fuzzed_serialized_states_are_refused_or_restored() {
         }
         // A checksum covers the bytes: every change is refused.
         assert_eq!(refused, 300);
+    }
+}
+
+#[test]
+fn without_a_logger_both_interfaces_instantiate_and_run_silently() {
+    let name = CString::new("no-logger").unwrap();
+    let token = CString::new(GUID).unwrap();
+    let null: *const c_char = std::ptr::null();
+    // SAFETY: valid strings; logMessage NULL, which FMI 3.0 allows; the
+    // instances are freed at the end.
+    unsafe {
+        let cs = lib().fmi3InstantiateCoSimulation(
+            name.as_ptr(),
+            token.as_ptr(),
+            null,
+            false,
+            true,
+            false,
+            false,
+            std::ptr::null(),
+            0,
+            std::ptr::null_mut(),
+            None,
+            None,
+        );
+        let me = lib().fmi3InstantiateModelExchange(
+            name.as_ptr(),
+            token.as_ptr(),
+            null,
+            false,
+            true,
+            std::ptr::null_mut(),
+            None,
+        );
+        assert!(!cs.is_null() && !me.is_null());
+        for c in [cs, me] {
+            assert_eq!(lib().fmi3EnterInitializationMode(c, false, 0.0, 0.0, false, 0.0), OK);
+            assert_eq!(lib().fmi3ExitInitializationMode(c), OK);
+            // A bad call answers as with a logger, only without a message.
+            assert_eq!(lib().fmi3SetFloat64(c, &99_999, 1, &1.0, 1), ERROR);
+            assert_eq!(lib().fmi3Reset(c), OK);
+        }
+        let (mut event, mut terminate, mut early, mut last) = (false, false, false, f64::NAN);
+        assert_eq!(lib().fmi3EnterInitializationMode(cs, false, 0.0, 0.0, false, 0.0), OK);
+        assert_eq!(lib().fmi3ExitInitializationMode(cs), OK);
+        assert_eq!(lib().fmi3DoStep(cs, 0.0, 0.5, true, &mut event, &mut terminate, &mut early, &mut last), OK);
+        let mut x = f64::NAN;
+        assert_eq!(lib().fmi3GetFloat64(cs, &vr("x_conv"), 1, &mut x, 1), OK);
+        assert!(x > 0.0, "the conveyor moved: {x}");
+        lib().fmi3FreeInstance(cs);
+        lib().fmi3FreeInstance(me);
+    }
+}
+
+#[test]
+fn getters_in_the_instantiated_state_give_the_start_values() {
+    for fmu in [Instance::co_simulation(false, false), Instance::model_exchange()] {
+        // Parameters and inputs: their declared start values.
+        for info in shell_conveyor::variables::VARIABLES.iter().filter(|v| v.start.is_some()) {
+            let start = info.start.unwrap();
+            let value = match info.kind {
+                shell_conveyor::variables::Kind::Real => fmu.floats(&[info.name])[0],
+                shell_conveyor::variables::Kind::Integer => f64::from(fmu.int(info.name)),
+                _ => continue,
+            };
+            assert_eq!(value, start, "{}", info.name);
+        }
+        // Calculated values at rest: mu = 1/sin(pi/6) = 2, nothing moves yet.
+        let [mu, x_conv, omega1, opening] = fmu.floats(&["mu", "x_conv", "omega1", "valve_opening"])[..] else {
+            unreachable!()
+        };
+        assert!((mu - 2.0).abs() < 1e-15, "{mu}");
+        assert_eq!([x_conv, omega1, opening], [0.0, 0.0, 0.0]);
+        // The instance goes on as usual.
+        fmu.initialise(2);
+        assert_eq!(fmu.int("dof"), 2);
     }
 }

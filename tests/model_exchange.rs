@@ -124,6 +124,61 @@ impl Importer {
     }
 }
 
+impl Importer {
+    /// fmi2CompletedIntegratorStep: does the FMU ask for an event now?
+    fn completed_step_wants_event(&self) -> bool {
+        let (mut enter, mut terminate) = (0, 0);
+        // SAFETY: live instance, valid out pointers.
+        let status = unsafe { self.slave.lib.fmi2CompletedIntegratorStep(self.slave.c, 1, &mut enter, &mut terminate) };
+        assert_eq!(status, OK);
+        assert_eq!(terminate, 0);
+        enter != 0
+    }
+}
+
+#[test]
+fn a_valve_command_set_in_continuous_time_mode_is_held_and_applied_at_the_next_step_end() {
+    let t_open = 0.04;
+    let mut me = Importer::new("me-held-command", &EMPTY_CLEAN, 1);
+    let h = 1e-4;
+    for _ in 0..1000 {
+        me.step(h);
+        assert!(!me.completed_step_wants_event(), "no event is asked for without a held command");
+    }
+    assert_eq!(me.slave.real("valve_opening"), 1.0, "the spool rests fully open");
+    // Tools set discrete inputs in Continuous-Time Mode too.
+    assert_eq!(me.slave.set_real("valve_command", 0.0), OK);
+    assert_eq!(me.slave.real("valve_command"), 0.0, "the held command is what the input reads");
+    let dx = me.derivatives_at(me.t, &me.states());
+    assert_eq!(dx[SPOOL], 0.0, "held: the spool does not move before the event");
+    assert!(me.completed_step_wants_event(), "the step end asks for the event that applies it");
+    // SAFETY: live instance.
+    assert_eq!(unsafe { me.slave.lib.fmi2EnterEventMode(me.slave.c) }, OK);
+    me.event_iteration();
+    let t_event = me.t;
+    assert!(!me.completed_step_wants_event());
+    assert!(me.next_time_event.is_some_and(|t| (t - (t_event + t_open)).abs() < 1e-12), "the spool's kink");
+    // The spool closes at the rate 1/t_open from the event on.
+    for _ in 0..200 {
+        me.step(h);
+    }
+    let opening = 1.0 - (me.t - t_event) / t_open;
+    assert!((me.slave.real("valve_opening") - opening).abs() < 1e-9, "{} vs {opening}", me.slave.real("valve_opening"));
+    // The same as a command set in Event Mode at that time, bit for bit.
+    let mut reference = Importer::new("me-event-command", &EMPTY_CLEAN, 1);
+    for _ in 0..1000 {
+        reference.step(h);
+    }
+    // SAFETY: live instance.
+    assert_eq!(unsafe { reference.slave.lib.fmi2EnterEventMode(reference.slave.c) }, OK);
+    assert_eq!(reference.slave.set_real("valve_command", 0.0), OK);
+    reference.event_iteration();
+    for _ in 0..200 {
+        reference.step(h);
+    }
+    assert_eq!(me.states(), reference.states());
+}
+
 fn co_simulation_end(name: &str, reals: &[(&str, f64)], dof: i32, t_end: f64) -> Slave {
     let mut slave = Slave::initialised(name, reals, &[("dof", dof)], 1e-10);
     assert_eq!(slave.step(t_end), OK);
@@ -434,14 +489,6 @@ fn model_exchange_bad_calls_answer_error_with_a_reason() {
     let me = fresh();
     // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
     expect(&me, unsafe { lib.fmi2SetTime(me.slave.c, f64::NAN) }, &["time = NaN"]);
-    // A discrete input changed in Continuous-Time Mode is ignored with a warning.
-    let mut me = fresh();
-    // SAFETY: live instance, one-element arrays.
-    let status = unsafe { lib.fmi2SetReal(me.slave.c, &vr("valve_command"), 1, &0.0) };
-    assert_eq!(status, WARNING);
-    assert!(me.slave.last_log().contains("is ignored: a discrete input takes effect when set in Event Mode"));
-    assert_eq!(me.slave.real("valve_command"), 1.0);
-    me.step(1e-3);
     let me = fresh();
     // SAFETY: live instances; NULL and short arrays are checked by the FMU before use.
     expect(&me, unsafe { lib.fmi2NewDiscreteStates(me.slave.c, std::ptr::null_mut()) }, &["fmi2EventInfo", "NULL"]);

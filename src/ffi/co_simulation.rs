@@ -107,7 +107,9 @@ fn kind_name(kind: fmi2StatusKind) -> String {
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Status) -> fmi2Status {
     // SAFETY: see the parent module's safety contract.
-    unsafe { status_query(c, "fmi2GetStatus", value, |i| Err(i.status_not_available(&kind_name(kind)))) }
+    unsafe {
+        status_query(c, "fmi2GetStatus", value, |i| Err(i.status_not_available("fmi2GetStatus", &kind_name(kind))))
+    }
 }
 
 #[no_mangle]
@@ -118,7 +120,7 @@ pub unsafe extern "C" fn fmi2GetRealStatus(c: fmi2Component, kind: fmi2StatusKin
             if kind == fmi2StatusKind_fmi2LastSuccessfulTime {
                 i.last_successful_time()
             } else {
-                Err(i.status_not_available(&kind_name(kind)))
+                Err(i.status_not_available("fmi2GetRealStatus", &kind_name(kind)))
             }
         })
     }
@@ -131,7 +133,11 @@ pub unsafe extern "C" fn fmi2GetIntegerStatus(
     value: *mut fmi2Integer,
 ) -> fmi2Status {
     // SAFETY: see the parent module's safety contract.
-    unsafe { status_query(c, "fmi2GetIntegerStatus", value, |i| Err(i.status_not_available(&kind_name(kind)))) }
+    unsafe {
+        status_query(c, "fmi2GetIntegerStatus", value, |i| {
+            Err(i.status_not_available("fmi2GetIntegerStatus", &kind_name(kind)))
+        })
+    }
 }
 
 #[no_mangle]
@@ -146,7 +152,7 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(
             if kind == fmi2StatusKind_fmi2Terminated {
                 i.terminated().map(fmi2Boolean::from)
             } else {
-                Err(i.status_not_available(&kind_name(kind)))
+                Err(i.status_not_available("fmi2GetBooleanStatus", &kind_name(kind)))
             }
         })
     }
@@ -159,5 +165,9 @@ pub unsafe extern "C" fn fmi2GetStringStatus(
     value: *mut fmi2String,
 ) -> fmi2Status {
     // SAFETY: see the parent module's safety contract.
-    unsafe { status_query(c, "fmi2GetStringStatus", value, |i| Err(i.status_not_available(&kind_name(kind)))) }
+    unsafe {
+        status_query(c, "fmi2GetStringStatus", value, |i| {
+            Err(i.status_not_available("fmi2GetStringStatus", &kind_name(kind)))
+        })
+    }
 }

@@ -9,7 +9,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use fmi_sys::fmi3::*;
 
-use super::{c_string, panic_message, slice, slice_mut, snapshot, store_snapshot, text, StateBox};
+use super::{c_string, panic_message, slice, slice_mut, snapshot, store_snapshot, text, Silent, StateBox};
 use crate::fmi3::{Fmi3Instance, Function};
 use crate::instance::{Call, CallResult, Interface, Log, Status};
 use crate::variables::{GUID, LOG_CATEGORIES};
@@ -132,10 +132,11 @@ unsafe fn instantiate(
     log_message: fmi3LogMessageCallback,
 ) -> fmi3Instance {
     let result = catch_unwind(AssertUnwindSafe(|| {
-        let Some(logger) = log_message else {
-            return std::ptr::null_mut();
+        // logMessage "can be NULL" (FMI 3.0 §2.3.1): the instance then stays silent.
+        let log: Box<dyn Log> = match log_message {
+            Some(logger) => Box::new(CallbackLogger { logger, environment }),
+            None => Box::new(Silent),
         };
-        let log = CallbackLogger { logger, environment };
         let refuse = |message: String| {
             log.log(Status::Error, LOG_CATEGORIES[2], &format!("{function}: {message}"));
             std::ptr::null_mut()
@@ -150,7 +151,7 @@ unsafe fn instantiate(
             Some(t) if t == GUID => {}
             t => return refuse(format!("instantiationToken = {t:?} does not match {GUID}")),
         }
-        let instance = Fmi3Instance::new(name, interface, flags.0, flags.1, Box::new(log), logging_on);
+        let instance = Fmi3Instance::new(name, interface, flags.0, flags.1, log, logging_on);
         Box::into_raw(Box::new(Component { tag: INSTANCE_TAG, instance })).cast()
     }));
     result.unwrap_or(std::ptr::null_mut())
@@ -266,7 +267,7 @@ pub unsafe extern "C" fn fmi3SetDebugLogging(
                 }
             }
             match instance.core(Call::SetDebugLogging) {
-                Ok(core) => status_of(core.set_debug_logging(logging_on, &names)),
+                Ok(core) => to_fmi(core.set_debug_logging(logging_on, &names).unwrap_or_else(|status| status)),
                 Err(status) => to_fmi(status),
             }
         })

@@ -92,8 +92,9 @@ impl Function {
             Interface::CoSimulation => match self {
                 Function::Shared(call) => match call {
                     Call::Terminate => STEP | STEP_FAILED | event,
+                    // Instantiated: the start values (FMI 3.0 §2.3.2, as the Reference FMUs).
                     Call::GetReal | Call::GetInteger | Call::GetBoolean | Call::GetString => {
-                        INITIALIZATION | STEP | STEP_FAILED | event | TERMINATED | ERROR
+                        INSTANTIATED | INITIALIZATION | STEP | STEP_FAILED | event | TERMINATED | ERROR
                     }
                     Call::SetReal | Call::SetInteger | Call::SetBoolean | Call::SetString => {
                         INSTANTIATED | INITIALIZATION | STEP | event
@@ -111,7 +112,7 @@ impl Function {
                 Function::Shared(call) => match call {
                     Call::Terminate => EVENT | CONTINUOUS,
                     Call::GetReal | Call::GetInteger | Call::GetBoolean | Call::GetString => {
-                        INITIALIZATION | EVENT | CONTINUOUS | TERMINATED | ERROR
+                        INSTANTIATED | INITIALIZATION | EVENT | CONTINUOUS | TERMINATED | ERROR
                     }
                     // Per variable: discrete inputs take effect in Event Mode only.
                     Call::SetReal => INSTANTIATED | INITIALIZATION | EVENT | CONTINUOUS,

@@ -92,7 +92,7 @@ impl Instance {
         self.state.last_successful_time = simulation.time();
         self.log(
             Status::Discard,
-            Category::Error,
+            Category::Discard,
             &format!(
                 "{}: the step from {current} to {target} failed: {error}; the last successful time is {}. Restore a saved state to go on.",
                 self.call_name(Call::DoStep),
@@ -153,11 +153,14 @@ impl Instance {
         Ok(self.state.phase == Phase::StepFailed)
     }
 
-    /// fmi2DoStepStatus and the other status kinds nothing here provides.
-    pub fn status_not_available(&mut self, kind: &str) -> Status {
+    /// fmi2DoStepStatus and the other status kinds nothing here provides:
+    /// fmi2Discard, the instance goes on (FMI 2.0 §4.2.3).
+    pub fn status_not_available(&mut self, function: &str, kind: &str) -> Status {
         if let Err(status) = self.check(Call::GetStatus) {
             return status;
         }
-        self.fail(Call::GetStatus, &format!("status kind {kind} is not provided (doStep never returns fmi2Pending)"))
+        let message = format!("{function}: status kind {kind} is not provided (doStep never returns fmi2Pending)");
+        self.log(Status::Discard, Category::Discard, &message);
+        Status::Discard
     }
 }

@@ -74,8 +74,13 @@ impl Instance {
         let call = Call::NewDiscreteStates;
         self.check(call)?;
         self.cached_outputs = None;
+        let held = self.state.inputs.valve_command;
         let exchange = self.exchange_mut(call)?;
         let t = exchange.t;
+        if exchange.hybrid.mode().valve.command != held {
+            // A command set in Continuous-Time Mode: the spool starts now.
+            exchange.hybrid.set_valve_command(t, &exchange.x, held);
+        }
         let update = exchange.hybrid.update(t, &mut exchange.x);
         let mode = *exchange.hybrid.mode();
         let passes = exchange.hybrid.plant().cross.passes(mode.zone);
@@ -101,11 +106,13 @@ impl Instance {
         })
     }
 
-    /// Nothing happens at step ends: events are all state or time events.
-    /// Returns (enterEventMode, terminateSimulation).
+    /// A step end asks for an event only to apply a valve command held
+    /// since Continuous-Time Mode. Returns (enterEventMode, terminateSimulation).
     pub fn completed_integrator_step(&mut self) -> CallResult<(bool, bool)> {
         self.check(Call::CompletedIntegratorStep)?;
-        Ok((false, false))
+        let held = self.state.inputs.valve_command;
+        let pending = self.state.exchange.is_some_and(|e| e.hybrid.mode().valve.command != held);
+        Ok((pending, false))
     }
 
     pub fn set_time(&mut self, t: f64) -> CallResult<()> {
@@ -149,7 +156,7 @@ impl Instance {
         if let Some(i) = dx.iter().position(|v| !v.is_finite()) {
             let name = CONTINUOUS_STATES[i].info().name;
             let message = format!("der({name}) is not finite at t = {} with the states set: try a smaller step", e.t);
-            self.log(Status::Discard, Category::Error, &format!("{}: {message}", self.call_name(call)));
+            self.log(Status::Discard, Category::Discard, &format!("{}: {message}", self.call_name(call)));
             return Err(Status::Discard);
         }
         out.copy_from_slice(&dx);
