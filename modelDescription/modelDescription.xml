@@ -515,37 +515,37 @@
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="38"/>
-      <Unknown index="40"/>
-      <Unknown index="41"/>
-      <Unknown index="42"/>
-      <Unknown index="43"/>
-      <Unknown index="44"/>
-      <Unknown index="45"/>
-      <Unknown index="46"/>
-      <Unknown index="47"/>
-      <Unknown index="48"/>
-      <Unknown index="49"/>
-      <Unknown index="50"/>
-      <Unknown index="51"/>
-      <Unknown index="52"/>
-      <Unknown index="53"/>
-      <Unknown index="54"/>
-      <Unknown index="55"/>
-      <Unknown index="56"/>
-      <Unknown index="57"/>
-      <Unknown index="58"/>
-      <Unknown index="59"/>
-      <Unknown index="60"/>
-      <Unknown index="61"/>
-      <Unknown index="62"/>
-      <Unknown index="63"/>
-      <Unknown index="64"/>
-      <Unknown index="65"/>
-      <Unknown index="66"/>
-      <Unknown index="70"/>
-      <Unknown index="71"/>
-      <Unknown index="72"/>
+      <Unknown index="38" dependencies="29"/>
+      <Unknown index="40" dependencies="43 73"/>
+      <Unknown index="41" dependencies="43 44 74"/>
+      <Unknown index="42" dependencies="29 43 44 56 57 69 73 74"/>
+      <Unknown index="43" dependencies="43"/>
+      <Unknown index="44" dependencies="44"/>
+      <Unknown index="45" dependencies="43"/>
+      <Unknown index="46" dependencies="43"/>
+      <Unknown index="47" dependencies="43"/>
+      <Unknown index="48" dependencies="43"/>
+      <Unknown index="49" dependencies="43"/>
+      <Unknown index="50" dependencies="43"/>
+      <Unknown index="51" dependencies="43 44"/>
+      <Unknown index="52" dependencies="56 57"/>
+      <Unknown index="53" dependencies="29 43 44 74"/>
+      <Unknown index="54" dependencies="44"/>
+      <Unknown index="55" dependencies="29 43 44 56 57 69 73 74"/>
+      <Unknown index="56" dependencies="56"/>
+      <Unknown index="57" dependencies="57"/>
+      <Unknown index="58" dependencies="9 56 63 68 84"/>
+      <Unknown index="59" dependencies="9 57 63 68 84"/>
+      <Unknown index="60" dependencies="9 84"/>
+      <Unknown index="61" dependencies="63"/>
+      <Unknown index="62" dependencies="63"/>
+      <Unknown index="63" dependencies="63"/>
+      <Unknown index="64" dependencies="44 56 57"/>
+      <Unknown index="65" dependencies=""/>
+      <Unknown index="66" dependencies=""/>
+      <Unknown index="70" dependencies="9 56 57 63 68 84"/>
+      <Unknown index="71" dependencies="44"/>
+      <Unknown index="72" dependencies="44 69"/>
     </Outputs>
     <Derivatives>
       <Unknown index="75" dependencies="44"/>
@@ -557,50 +557,50 @@
       <Unknown index="81" dependencies="39"/>
     </Derivatives>
     <InitialUnknowns>
-      <Unknown index="34"/>
-      <Unknown index="35"/>
-      <Unknown index="36"/>
-      <Unknown index="37"/>
-      <Unknown index="38"/>
-      <Unknown index="40"/>
-      <Unknown index="41"/>
-      <Unknown index="42"/>
-      <Unknown index="43"/>
-      <Unknown index="44"/>
-      <Unknown index="45"/>
-      <Unknown index="46"/>
-      <Unknown index="47"/>
-      <Unknown index="48"/>
-      <Unknown index="49"/>
-      <Unknown index="50"/>
-      <Unknown index="51"/>
-      <Unknown index="52"/>
-      <Unknown index="53"/>
-      <Unknown index="54"/>
-      <Unknown index="55"/>
-      <Unknown index="56"/>
-      <Unknown index="57"/>
-      <Unknown index="58"/>
-      <Unknown index="59"/>
-      <Unknown index="60"/>
-      <Unknown index="61"/>
-      <Unknown index="62"/>
-      <Unknown index="63"/>
-      <Unknown index="64"/>
-      <Unknown index="65"/>
-      <Unknown index="66"/>
-      <Unknown index="70"/>
-      <Unknown index="71"/>
-      <Unknown index="72"/>
-      <Unknown index="73"/>
-      <Unknown index="74"/>
-      <Unknown index="75"/>
-      <Unknown index="76"/>
-      <Unknown index="77"/>
-      <Unknown index="78"/>
-      <Unknown index="79"/>
-      <Unknown index="80"/>
-      <Unknown index="81"/>
+      <Unknown index="34" dependencies="19"/>
+      <Unknown index="35" dependencies="22 23 24"/>
+      <Unknown index="36" dependencies="22 23 24 27 28"/>
+      <Unknown index="37" dependencies="19 22 23 24"/>
+      <Unknown index="38" dependencies="29 30"/>
+      <Unknown index="40" dependencies=""/>
+      <Unknown index="41" dependencies=""/>
+      <Unknown index="42" dependencies="1 19 20 21 22 23 24 25 27 28 67 69"/>
+      <Unknown index="43" dependencies=""/>
+      <Unknown index="44" dependencies=""/>
+      <Unknown index="45" dependencies="20 21"/>
+      <Unknown index="46" dependencies="19 20 21"/>
+      <Unknown index="47" dependencies="19 20 21"/>
+      <Unknown index="48" dependencies="19 20 21"/>
+      <Unknown index="49" dependencies="1 19 20 21 22 23 24 25 26 27 28"/>
+      <Unknown index="50" dependencies="1 19 20 21 22 23 24 26 27 28"/>
+      <Unknown index="51" dependencies=""/>
+      <Unknown index="52" dependencies=""/>
+      <Unknown index="53" dependencies=""/>
+      <Unknown index="54" dependencies=""/>
+      <Unknown index="55" dependencies="1 19 20 21 22 23 24 25 27 28 67 69"/>
+      <Unknown index="56" dependencies=""/>
+      <Unknown index="57" dependencies=""/>
+      <Unknown index="58" dependencies="8 9 12 14 39 84"/>
+      <Unknown index="59" dependencies="8 9 12 14 39 84"/>
+      <Unknown index="60" dependencies="9 84"/>
+      <Unknown index="61" dependencies="12"/>
+      <Unknown index="62" dependencies="14"/>
+      <Unknown index="63" dependencies=""/>
+      <Unknown index="64" dependencies=""/>
+      <Unknown index="65" dependencies="19 20 21"/>
+      <Unknown index="66" dependencies=""/>
+      <Unknown index="70" dependencies="9 12 39 84"/>
+      <Unknown index="71" dependencies=""/>
+      <Unknown index="72" dependencies=""/>
+      <Unknown index="73" dependencies=""/>
+      <Unknown index="74" dependencies=""/>
+      <Unknown index="75" dependencies=""/>
+      <Unknown index="76" dependencies="1 19 20 21 22 23 24 25 26 27 28 67 69"/>
+      <Unknown index="77" dependencies="4 8 9 12 14 18 39 84"/>
+      <Unknown index="78" dependencies="5 8 9 12 14 18 39 84"/>
+      <Unknown index="79" dependencies=""/>
+      <Unknown index="80" dependencies="1 19 20 21 25 26 67 69"/>
+      <Unknown index="81" dependencies="16 39"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>
