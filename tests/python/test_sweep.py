@@ -142,7 +142,7 @@ def test_monte_carlo_same_seed_same_table_other_seed_other_table(client, fmu, tm
 
 @pytest.mark.parametrize("argv, words", [
     (["--grid", "friction=0.1,0.2"], ["'friction' is not a parameter or input"]),
-    (["--grid", "f=0.1,0.2", "m_conveyor=-1,147.75"], ["refuses", "m_conveyor = -1", "must be >= 0"]),
+    (["--grid", "f=0.1,0.2", "m_conveyor=-1,147.75"], ["m_conveyor = -1", "below its minimum 0"]),
     (["--grid", "f=0.1", "--dof", "3"], ["dof", "3"]),
     (["--grid", "f="], ["empty"]),
     (["--grid", "f=0.1:0.5:0"], ["empty"]),
