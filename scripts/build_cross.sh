@@ -1,32 +1,59 @@
 #!/usr/bin/env bash
-# Builds the FMU's binaries for the platforms other than the host:
-#   x86_64-windows  Rust target x86_64-pc-windows-gnu  -> dist/binaries/x86_64-windows/ShellConveyor.dll
-#   aarch64-linux   Rust target aarch64-unknown-linux-gnu -> dist/binaries/aarch64-linux/ShellConveyor.so
+# Builds the FMU's binaries that are not the tests' host library:
+#   x86_64-linux    Rust target x86_64-unknown-linux-gnu, glibc 2.17  -> dist/binaries/x86_64-linux/ShellConveyor.so
+#   aarch64-linux   Rust target aarch64-unknown-linux-gnu, glibc 2.17 -> dist/binaries/aarch64-linux/ShellConveyor.so
+#   x86_64-windows  Rust target x86_64-pc-windows-gnu                 -> dist/binaries/x86_64-windows/ShellConveyor.dll
 # and, for the tests, the Windows DLL with the test export of the feature
 # panic-probe (target/cross/panic-probe/x86_64-windows/ShellConveyor.dll).
+# Arguments name the platforms to build (default: all three).
+#
+# The Linux libraries link with cargo-zigbuild against zig's glibc 2.17
+# stubs (the manylinux2014 baseline: RHEL 7 and later), so they load on
+# older hosts than the build machine's glibc; cargo-zigbuild and zig come
+# pinned from PyPI into the venv (scripts/requirements.txt). rustc compiles
+# the same code either way: the linker alone differs, the results do not.
 #
 # Where the Rust toolchain on PATH has the target installed (rustup), it is
 # used as it is. Otherwise Debian's rustc-web builds std for the target from
 # rust-web-src (-Zbuild-std, allowed by RUSTC_BOOTSTRAP=1), with /usr/bin
 # first on PATH so that the rustup proxies do not take over. The cargo target
-# directory lives in ~/.cache/shell-conveyor/cross-target, so std and the
-# dependencies are built once per machine; the FMU's own crate is rebuilt
-# from this tree's sources by cargo as usual.
+# directory lives in ~/.cache/shell-conveyor/cross-target and zig's cache in
+# ~/.cache/shell-conveyor/zig, so std, the dependencies and zig's libc stubs
+# are built once per machine; the FMU's own crate is rebuilt from this
+# tree's sources by cargo as usual.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cache=${XDG_CACHE_HOME:-$HOME/.cache}/shell-conveyor
 export CARGO_TARGET_DIR=$cache/cross-target
+export ZIG_GLOBAL_CACHE_DIR=$cache/zig
+PATH="$PWD/.venv/bin:$PATH"
+glibc=2.17
 
 # platform (FMI 3.0 name), Rust target, file name of cargo's library, file name in the FMU
 targets=(
+  "x86_64-linux x86_64-unknown-linux-gnu libshell_conveyor.so ShellConveyor.so"
   "x86_64-windows x86_64-pc-windows-gnu shell_conveyor.dll ShellConveyor.dll"
   "aarch64-linux aarch64-unknown-linux-gnu libshell_conveyor.so ShellConveyor.so"
 )
+wanted=("$@")
+[ ${#wanted[@]} -gt 0 ] || wanted=(x86_64-linux x86_64-windows aarch64-linux)
 
 # The bindgen step of fmi-sys parses the FMI headers as the target would:
 # for mingw it needs gcc's own include directory (mm_malloc.h).
 BINDGEN_EXTRA_CLANG_ARGS_x86_64_pc_windows_gnu="-I$(x86_64-w64-mingw32-gcc -print-file-name=include)"
 export BINDGEN_EXTRA_CLANG_ARGS_x86_64_pc_windows_gnu
+# cargo-zigbuild would hand bindgen zig's headers but fails to collect them
+# for a glibc-versioned target (zig cc rejects "x86_64-...-gnu.2.17" as a
+# clang triple), leaving bindgen without stddef.h. fmi-sys binds the FMI
+# headers' types only, so the C library headers of the build machine (or
+# of its cross gcc) do. bindgen reads the variable under the hyphenated
+# target name first, the one cargo-zigbuild would set.
+linux_headers() { # linux_headers RUST_TARGET
+  case $1 in
+    x86_64-*) echo "-I$(gcc -print-file-name=include) -I/usr/include/x86_64-linux-gnu -I/usr/include" ;;
+    aarch64-*) echo "-I$(aarch64-linux-gnu-gcc -print-file-name=include) -I/usr/aarch64-linux-gnu/include" ;;
+  esac
+}
 
 clean() { # clean RUST_TARGET: drop this package's artifacts, keep std and the dependencies
   if has_rustup_target "$1"; then
@@ -48,17 +75,23 @@ build() { # build RUST_TARGET [cargo options...]
   # check compares file times, so the FMU's own crate (and the variable
   # table its build script generates) is always built anew from this tree.
   clean "$target"
+  local cargo=(cargo build) target_spec=$target
+  if [[ $target == *-linux-gnu ]]; then
+    cargo=(env "BINDGEN_EXTRA_CLANG_ARGS_$target=$(linux_headers "$target")" cargo-zigbuild zigbuild)
+    target_spec=$target.$glibc
+  fi
   if has_rustup_target "$target"; then
-    echo "build_cross: $target with the installed rustup target"
-    cargo build -j 2 --release --locked -p shell_conveyor --lib --target "$target" "$@"
+    echo "build_cross: $target_spec with the installed rustup target"
+    "${cargo[@]}" -j 2 --release --locked -p shell_conveyor --lib --target "$target_spec" "$@"
   else
     [ -x /usr/bin/rustc ] && [ -d /usr/lib/rustlib/src/rust/library ] || {
       echo "build_cross: no rustup target $target and no Debian rustc-web with rust-web-src" >&2
       exit 1
     }
     echo "build_cross: $target with $(/usr/bin/rustc --version) and -Zbuild-std"
+    # With /usr/bin first, "cargo" (also the one cargo-zigbuild runs) is Debian's.
     PATH="/usr/bin:$PATH" RUSTC=/usr/bin/rustc RUSTDOC=/usr/bin/rustdoc RUSTC_BOOTSTRAP=1 \
-      /usr/bin/cargo build -j 2 --release --locked -p shell_conveyor --lib --target "$target" \
+      "${cargo[@]}" -j 2 --release --locked -p shell_conveyor --lib --target "$target_spec" \
       -Zbuild-std=std,panic_unwind "$@"
   fi
   echo "build_cross: $target $* built in $((SECONDS - started)) s"
@@ -66,13 +99,16 @@ build() { # build RUST_TARGET [cargo options...]
 
 for row in "${targets[@]}"; do
   read -r platform target built name <<<"$row"
+  [[ " ${wanted[*]} " == *" $platform "* ]] || continue
   build "$target"
   mkdir -p "dist/binaries/$platform"
   cp "$CARGO_TARGET_DIR/$target/release/$built" "dist/binaries/$platform/$name"
 done
 
 # The panic probe is only tested on Windows, where unwinding differs most.
-build x86_64-pc-windows-gnu --features panic-probe
-mkdir -p target/cross/panic-probe/x86_64-windows
-cp "$CARGO_TARGET_DIR/x86_64-pc-windows-gnu/release/shell_conveyor.dll" \
-  target/cross/panic-probe/x86_64-windows/ShellConveyor.dll
+if [[ " ${wanted[*]} " == *" x86_64-windows "* ]]; then
+  build x86_64-pc-windows-gnu --features panic-probe
+  mkdir -p target/cross/panic-probe/x86_64-windows
+  cp "$CARGO_TARGET_DIR/x86_64-pc-windows-gnu/release/shell_conveyor.dll" \
+    target/cross/panic-probe/x86_64-windows/ShellConveyor.dll
+fi

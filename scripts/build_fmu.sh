@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Builds the release library for Linux x86-64 and, unless --host-only or
-# SHELL_CONVEYOR_HOST_ONLY=1, for Windows x86-64 and Linux aarch64
-# (scripts/build_cross.sh), and packs dist/ShellConveyor.fmu (FMI 2.0:
+# Builds the release library for Linux x86-64 (the tests' in target/release,
+# the FMU's against glibc 2.17 by scripts/build_cross.sh) and, unless
+# --host-only or SHELL_CONVEYOR_HOST_ONLY=1, for Windows x86-64 and Linux
+# aarch64 (scripts/build_cross.sh), and packs dist/ShellConveyor.fmu (FMI 2.0:
 # binaries/linux64 and binaries/win64) and dist/ShellConveyor-fmi3.fmu
 # (FMI 3.0: x86_64-linux, x86_64-windows, aarch64-linux; with the model
 # description build.rs generates from the same declaration). Every binary is
@@ -15,14 +16,16 @@ for arg in "$@"; do
   esac
 done
 bash scripts/setup.sh
+# The tests' host library (target/release), linked against this machine's glibc.
 cargo build --release --locked -p shell_conveyor
-mkdir -p dist/binaries/x86_64-linux
-cp target/release/libshell_conveyor.so dist/binaries/x86_64-linux/ShellConveyor.so
+# The FMU's: Linux x86-64 against glibc 2.17, like the other platforms'.
 binaries=(x86_64-linux=dist/binaries/x86_64-linux/ShellConveyor.so)
 if [ "${SHELL_CONVEYOR_HOST_ONLY:-0}" != 1 ]; then
   bash scripts/build_cross.sh
   binaries+=(x86_64-windows=dist/binaries/x86_64-windows/ShellConveyor.dll
     aarch64-linux=dist/binaries/aarch64-linux/ShellConveyor.so)
+else
+  bash scripts/build_cross.sh x86_64-linux
 fi
 cargo run --release --locked -q -p fmu-package -- modelDescription dist/ShellConveyor.fmu "${binaries[@]}"
 fmi3_description=$(cargo build --release --locked -p shell_conveyor --message-format=json 2>/dev/null |
