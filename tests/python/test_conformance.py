@@ -49,19 +49,23 @@ def by_name(description):
     return {v.name: v for v in description.modelVariables}
 
 
-def instance(fmu, name="conformance", logger=None):
+def quiet(environment, instance_name, status, category, message):
+    pass
+
+
+def instance(fmu, name="conformance", logger=quiet):
+    """An ME instance with a plain ctypes logger of its own: fmpy's default
+    one goes through a native proxy whose single global slot another test's
+    addLoggerProxy may have pointed at a logger that no longer exists."""
     description, directory = fmu
     model = FMU2Model(guid=description.guid, unzipDirectory=directory, modelIdentifier="ShellConveyor",
                       instanceName=name)
-    if logger is None:
-        model.instantiate(loggingOn=False)
-    else:
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
-        callbacks.allocateMemory = ctypes.cast(None, type(callbacks.allocateMemory))
-        callbacks.freeMemory = ctypes.cast(None, type(callbacks.freeMemory))
-        model._keep = callbacks  # the FMU keeps the pointer
-        model.instantiate(callbacks=callbacks, loggingOn=True)
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+    callbacks.allocateMemory = ctypes.cast(None, type(callbacks.allocateMemory))
+    callbacks.freeMemory = ctypes.cast(None, type(callbacks.freeMemory))
+    model._keep = callbacks  # the FMU keeps the pointer
+    model.instantiate(callbacks=callbacks, loggingOn=logger is not quiet)
     return model
 
 
