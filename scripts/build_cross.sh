@@ -3,8 +3,8 @@
 #   x86_64-linux    Rust target x86_64-unknown-linux-gnu, glibc 2.17  -> dist/binaries/x86_64-linux/ShellConveyor.so
 #   aarch64-linux   Rust target aarch64-unknown-linux-gnu, glibc 2.17 -> dist/binaries/aarch64-linux/ShellConveyor.so
 #   x86_64-windows  Rust target x86_64-pc-windows-gnu                 -> dist/binaries/x86_64-windows/ShellConveyor.dll
-# and, for the tests, the Windows DLL with the test export of the feature
-# panic-probe (target/cross/panic-probe/x86_64-windows/ShellConveyor.dll).
+# and, for the tests, each with the test export of the feature panic-probe
+# (target/cross/panic-probe/<platform>/).
 # Arguments name the platforms to build (default: all three).
 #
 # The Linux libraries link with cargo-zigbuild against zig's glibc 2.17
@@ -105,10 +105,12 @@ for row in "${targets[@]}"; do
   cp "$CARGO_TARGET_DIR/$target/release/$built" "dist/binaries/$platform/$name"
 done
 
-# The panic probe is only tested on Windows, where unwinding differs most.
-if [[ " ${wanted[*]} " == *" x86_64-windows "* ]]; then
-  build x86_64-pc-windows-gnu --features panic-probe
-  mkdir -p target/cross/panic-probe/x86_64-windows
-  cp "$CARGO_TARGET_DIR/x86_64-pc-windows-gnu/release/shell_conveyor.dll" \
-    target/cross/panic-probe/x86_64-windows/ShellConveyor.dll
-fi
+# The panic probe where unwinding differs from the host library's: on
+# Windows, and on Linux with zig's static unwinder instead of libgcc_s.
+for row in "${targets[@]}"; do
+  read -r platform target built name <<<"$row"
+  [[ " ${wanted[*]} " == *" $platform "* ]] || continue
+  build "$target" --features panic-probe
+  mkdir -p "target/cross/panic-probe/$platform"
+  cp "$CARGO_TARGET_DIR/$target/release/$built" "target/cross/panic-probe/$platform/$name"
+done

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, simulate_fmu
+from fmpy import extract, read_model_description, simulate_fmu
 
 ROOT = Path(__file__).resolve().parents[2]
 DIST = ROOT / "dist"
@@ -82,3 +82,24 @@ def test_the_fmu_binary_gives_the_host_library_s_results_bit_for_bit(tmp_path, d
     for zig, gcc in (runs[0:2], runs[2:4]):
         for name in zig.dtype.names:
             assert np.array_equal(zig[name], gcc[name]), name
+
+
+@pytest.mark.parametrize("platform", ["x86_64-linux"] + ([] if HOST_ONLY else ["aarch64-linux"]))
+def test_a_panic_is_contained_with_zig_s_unwinder(tmp_path, platform):
+    """zig links its own unwinder statically (no libgcc_s): a panic inside an
+    export must still end at the panic boundary as fmi2Fatal."""
+    probe = ROOT / "target" / "cross" / "panic-probe" / platform / "ShellConveyor.so"
+    assert probe.is_file(), f"{probe} missing; build with scripts/build_fmu.sh"
+    source = ROOT / "tests" / "cross" / "fmu_host.c"
+    if platform == "x86_64-linux":
+        compiler, prefix = "gcc", []
+    else:
+        compiler, prefix = "aarch64-linux-gnu-gcc", [shutil.which("qemu-aarch64"), "-L", "/usr/aarch64-linux-gnu"]
+    host = tmp_path / "host"
+    subprocess.run([shutil.which(compiler), "-O2", "-o", host, source, "-ldl"], check=True)
+    guid = read_model_description(str(DIST / "ShellConveyor.fmu")).guid
+    done = subprocess.run([*prefix, host, probe, "panic"], capture_output=True, text=True, timeout=120,
+                          env=dict(os.environ, SHELL_CONVEYOR_GUID=guid))
+    assert done.returncode == 0, done.stderr
+    assert "panic contained" in done.stdout
+    assert any(line.startswith("[panic 4 ") and "deliberate panic" in line for line in done.stderr.splitlines())
