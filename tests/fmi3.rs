@@ -607,3 +607,31 @@ fn getters_in_the_instantiated_state_give_the_start_values() {
         assert_eq!(fmu.int("dof"), 2);
     }
 }
+
+#[test]
+fn model_exchange_holds_a_valve_command_set_in_continuous_time_mode_until_the_event_it_asks_for() {
+    let fmu = Instance::model_exchange();
+    fmu.initialise(1);
+    let (mut enter, mut terminate) = (true, true);
+    let mut dx = [f64::NAN; 7];
+    // SAFETY: live instance, valid out pointers and arrays of the stated lengths.
+    unsafe {
+        assert_eq!(fmu.update(), OK);
+        assert_eq!(lib().fmi3EnterContinuousTimeMode(fmu.c), OK);
+        assert_eq!(lib().fmi3CompletedIntegratorStep(fmu.c, true, &mut enter, &mut terminate), OK);
+        assert!(!enter && !terminate, "nothing held, no event asked for");
+        assert_eq!(lib().fmi3SetFloat64(fmu.c, &vr("valve_command"), 1, &-1.0, 1), OK);
+        assert_eq!(fmu.floats(&["valve_command"]), [-1.0]);
+        assert_eq!(lib().fmi3GetContinuousStateDerivatives(fmu.c, dx.as_mut_ptr(), 7), OK);
+        assert_eq!(dx[6], 1.0 / 0.04, "held: the spool still opens forwards");
+        assert_eq!(lib().fmi3CompletedIntegratorStep(fmu.c, true, &mut enter, &mut terminate), OK);
+        assert!(enter, "the step end asks for the event that applies it");
+        assert_eq!(lib().fmi3EnterEventMode(fmu.c), OK);
+        assert_eq!(fmu.update(), OK);
+        assert_eq!(lib().fmi3EnterContinuousTimeMode(fmu.c), OK);
+        assert_eq!(lib().fmi3GetContinuousStateDerivatives(fmu.c, dx.as_mut_ptr(), 7), OK);
+        assert_eq!(dx[6], -1.0 / 0.04, "applied: the spool now travels backwards");
+        assert_eq!(lib().fmi3CompletedIntegratorStep(fmu.c, true, &mut enter, &mut terminate), OK);
+        assert!(!enter);
+    }
+}
