@@ -10,28 +10,39 @@ Writes dist/ShellConveyor.ssp, a zip with
   resources/ShellConveyor.fmu
   resources/<case>.ssv       the four parameter sets (copied from scripts/ssp/)
 
-Each SSD holds one system with the FMU as its single component; the
-component's ParameterBinding references resources/<case>.ssv. The system's
-input connector valve_command is connected to the FMU's input. The name
-attribute of every root SSD is the load case, so a tool that supports SSP
-variants offers the four cases by name; a tool that does not (for example
-fmpy's read_ssd, which opens SystemStructure.ssd only) sees the default
-case.
+Each SSD holds one system with the FMU as its single component and one
+ParameterBinding of the component to resources/<case>.ssv (m_conveyor, f,
+and the start value of the input F_N). The name attribute of every root SSD
+is its load case.
 
-Why variants and not four ParameterBindings in one SSD: SSP 1.0 applies
-*all* parameter bindings of an element, later ones overriding earlier ones
-(SystemStructureDescription.xsd, TParameterBindings), so four bindings on
-one component would always give the last case. The standard's way to offer
-alternatives is several SSD files at the root of the archive, with
-SystemStructure.ssd as the default variant.
+Why variants and not four bindings in one SSD: SSP 1.0 applies *all*
+parameter bindings of an element, later ones overriding earlier ones (SSD
+section ParameterBindings), so four bindings on one component would always
+give the last case. The standard's way to offer alternatives is several SSD
+files at the root of the archive, SystemStructure.ssd being the default
+variant; a tool without variant support must use the default. For such a
+tool, select_variant() (CLI: --select CASE) writes a copy of an archive
+with another case as its default.
+
+Why the system has no input connector and the component no input
+connectors: the standard leaves an unconnected FMU input at its start value
+(valve_command 1: the valve open; F_N from the load case), but some masters
+drive every declared input connector, connected or not, with 0. So a
+component declares an input connector only where a connection drives it
+(build_ssd refuses anything else), and a connection starts and ends at a
+component. The outputs a user looks at are connectors; the parameters are
+set by the binding, which needs no connector.
 
 The .ssv files under scripts/ssp/ are the source of the load cases (values
-of model documentation §5); this script only checks that they parse, copies them, and
-writes the SSDs. Connector types and units come from the FMU's
-modelDescription.xml, so the SSDs cannot drift from the FMU.
+of model documentation §5); this script checks that they parse and set
+parameters or inputs of the FMU, copies them, and writes the SSDs. Connector
+types and units come from the FMU's modelDescription.xml, so the SSDs cannot
+drift from the FMU.
 
 Usage: .venv/bin/python scripts/make_ssp.py [--fmu dist/ShellConveyor.fmu]
            [--ssv-dir scripts/ssp] [--out dist/ShellConveyor.ssp]
+       .venv/bin/python scripts/make_ssp.py --select full_dirty
+           [--ssp dist/ShellConveyor.ssp] --out out/full_dirty.ssp
 """
 
 from __future__ import annotations
@@ -40,6 +51,7 @@ import argparse
 import sys
 import xml.etree.ElementTree as ET
 import zipfile
+from dataclasses import dataclass, field
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -52,21 +64,21 @@ NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
 }
+# Some readers match the prefixed tag names literally: keep these prefixes.
 for _prefix, _uri in NS.items():
     ET.register_namespace(_prefix, _uri)
 
 # Load cases in the order of model documentation §5; the first is the default variant.
 CASES = ("empty_clean", "empty_dirty", "full_clean", "full_dirty")
 DEFAULT_CASE = CASES[0]
+DEFAULT_SSD = "SystemStructure.ssd"
 
-FMU_IN_SSP = "resources/ShellConveyor.fmu"
 COMPONENT = "ShellConveyor"
 SYSTEM = "ShellConveyorSystem"
 
-# FMU variables exposed as connectors of the component: the input, the
-# outputs a user looks at first, and the parameters the load cases set.
-CONNECTORS = ("valve_command", "x_conv", "v_conv", "omega1", "p1", "p2", "valve_opening",
-              "engaged", "passes", "dof", "m_conveyor", "F_N", "f")
+# Outputs exposed as connectors: what a user looks at first, and F_f = f*F_N,
+# which shows that the load case reached the FMU.
+OUTPUTS = ("x_conv", "v_conv", "omega1", "p1", "p2", "valve_opening", "engaged", "passes", "F_f")
 
 # Fixed timestamp: the archive's bytes depend only on its contents.
 ZIP_DATE = (2024, 1, 1, 0, 0, 0)
@@ -76,27 +88,58 @@ def q(prefix: str, tag: str) -> str:
     return f"{{{NS[prefix]}}}{tag}"
 
 
-def read_fmu_description(fmu: Path) -> ET.Element:
-    with zipfile.ZipFile(fmu) as z:
-        return ET.fromstring(z.read("modelDescription.xml"))
+@dataclass
+class Fmu:
+    """An FMU on disk and what its model description says."""
+    path: Path
+    md: ET.Element = field(init=False, repr=False)
+
+    def __post_init__(self):
+        if not self.path.is_file():
+            raise SystemExit(f"FMU not found: {self.path} (build it with `bash scripts/build_fmu.sh`)")
+        with zipfile.ZipFile(self.path) as z:
+            self.md = ET.fromstring(z.read("modelDescription.xml"))
+
+    def variables(self) -> dict:
+        """name -> (causality, type tag, unit or None)."""
+        out = {}
+        for sv in self.md.iter("ScalarVariable"):
+            typ = next(iter(sv))
+            out[sv.get("name")] = (sv.get("causality", "local"), typ.tag, typ.get("unit"))
+        return out
+
+    def units(self) -> dict:
+        """unit name -> base-unit exponents."""
+        units = {}
+        for u in self.md.iterfind("UnitDefinitions/Unit"):
+            bu = u.find("BaseUnit")
+            units[u.get("name")] = dict(bu.attrib) if bu is not None else {}
+        return units
+
+    def default_experiment(self) -> dict:
+        de = self.md.find("DefaultExperiment")
+        return {k: de.get(k) for k in ("startTime", "stopTime") if de is not None and de.get(k) is not None}
 
 
-def fmu_variables(md: ET.Element) -> dict:
-    """name -> (causality, type tag, unit or None) of the FMU's variables."""
-    out = {}
-    for sv in md.iter("ScalarVariable"):
-        typ = next(iter(sv))
-        out[sv.get("name")] = (sv.get("causality", "local"), typ.tag, typ.get("unit"))
-    return out
+@dataclass
+class Component:
+    """An FMU in the system: its resource name, the outputs it exposes."""
+    name: str
+    fmu: Fmu
+    outputs: tuple
+
+    @property
+    def source(self) -> str:
+        return f"resources/{self.fmu.path.name}"
 
 
-def fmu_units(md: ET.Element) -> dict:
-    """unit name -> base-unit exponents (dict) from the FMU's UnitDefinitions."""
-    units = {}
-    for u in md.iterfind("UnitDefinitions/Unit"):
-        bu = u.find("BaseUnit")
-        units[u.get("name")] = dict(bu.attrib) if bu is not None else {}
-    return units
+@dataclass(frozen=True)
+class Connection:
+    """From an output of one component to an input of another."""
+    start_element: str
+    start_connector: str
+    end_element: str
+    end_connector: str
 
 
 def check_ssv(path: Path, case: str, variables: dict) -> None:
@@ -111,97 +154,138 @@ def check_ssv(path: Path, case: str, variables: dict) -> None:
             raise SystemExit(f"{path}: {name!r} is not a parameter or input of the FMU")
 
 
-def build_ssd(case: str, variables: dict, units: dict, md: ET.Element) -> bytes:
+def component_connectors(comp: Component, connections: list) -> list:
+    """The connector names of a component: its outputs, and the inputs a connection drives."""
+    variables = comp.fmu.variables()
+    driven = [c.end_connector for c in connections if c.end_element == comp.name]
+    for name in comp.outputs:
+        if variables[name][0] != "output":
+            raise SystemExit(f"{comp.name}.{name} is not an output")
+    for name in driven:
+        if variables[name][0] != "input":
+            raise SystemExit(f"{comp.name}.{name}: a connection ends at a non-input")
+    sources = [c.start_connector for c in connections if c.start_element == comp.name]
+    missing = [n for n in sources if n not in comp.outputs]
+    if missing:
+        raise SystemExit(f"{comp.name}: connections start at {missing}, not among its outputs")
+    return list(comp.outputs) + [n for n in dict.fromkeys(driven)]
+
+
+def build_ssd(name: str, description: str, components: list, connections: list,
+              bindings: dict) -> bytes:
+    """One SSD: the components, their connections, one parameter set per component in `bindings`."""
     root = ET.Element(q("ssd", "SystemStructureDescription"), {
-        "version": "1.0",
-        "name": case,
-        "description": f"ShellConveyor FMU with load case {case} (model documentation §5)"
-                       + (" - default variant" if case == DEFAULT_CASE else ""),
+        "version": "1.0", "name": name, "description": description,
         "generationTool": "shell_conveyor scripts/make_ssp.py",
     })
     system = ET.SubElement(root, q("ssd", "System"), {
-        "name": SYSTEM,
-        "description": "Hydraulic drive of a shell conveyor with a Maltese cross",
+        "name": SYSTEM, "description": "Hydraulic drive of a shell conveyor with a Maltese cross",
     })
-    # The valve command is the system's input: a controller (or a tool's
-    # input signal) connects to it; the connection passes it to the FMU.
-    sys_conns = ET.SubElement(system, q("ssd", "Connectors"))
-    c = ET.SubElement(sys_conns, q("ssd", "Connector"), {"name": "valve_command", "kind": "input"})
-    ET.SubElement(c, q("ssc", "Real"), {"unit": variables["valve_command"][2]})
+    names = {c.name for c in components}
+    for c in connections:
+        if c.start_element not in names or c.end_element not in names:
+            raise SystemExit(f"{c}: a connection must start and end at a component")
     elements = ET.SubElement(system, q("ssd", "Elements"))
-    comp = ET.SubElement(elements, q("ssd", "Component"), {
-        "name": COMPONENT,
-        "type": "application/x-fmu-sharedlibrary",
-        "source": FMU_IN_SSP,
-        "implementation": "CoSimulation",
-    })
-    connectors = ET.SubElement(comp, q("ssd", "Connectors"))
-    used_units = []
-    for name in CONNECTORS:
-        causality, typ, unit = variables[name]
-        kind = {"input": "input", "output": "output", "parameter": "parameter",
-                "calculatedParameter": "calculatedParameter"}[causality]
-        c = ET.SubElement(connectors, q("ssd", "Connector"), {"name": name, "kind": kind})
-        attrs = {}
-        if typ == "Real" and unit is not None:
-            attrs["unit"] = unit
-            if unit not in used_units:
-                used_units.append(unit)
-        ET.SubElement(c, q("ssc", typ), attrs)
-    bindings = ET.SubElement(comp, q("ssd", "ParameterBindings"))
-    ET.SubElement(bindings, q("ssd", "ParameterBinding"), {
-        "description": f"load case {case}",
-        "type": "application/x-ssp-parameter-set",
-        "source": f"resources/{case}.ssv",
-    })
-    connections = ET.SubElement(system, q("ssd", "Connections"))
-    ET.SubElement(connections, q("ssd", "Connection"), {
-        "startConnector": "valve_command", "endElement": COMPONENT, "endConnector": "valve_command"})
-    # Units of the connectors, with the FMU's base units.
+    used_units: dict = {}
+    for comp in components:
+        el = ET.SubElement(elements, q("ssd", "Component"), {
+            "name": comp.name, "type": "application/x-fmu-sharedlibrary",
+            "source": comp.source, "implementation": "CoSimulation",
+        })
+        variables, units = comp.fmu.variables(), comp.fmu.units()
+        connectors = ET.SubElement(el, q("ssd", "Connectors"))
+        for cname in component_connectors(comp, connections):
+            causality, typ, unit = variables[cname]
+            c = ET.SubElement(connectors, q("ssd", "Connector"), {"name": cname, "kind": causality})
+            attrs = {}
+            if typ == "Real" and unit is not None:
+                attrs["unit"] = unit
+                used_units.setdefault(unit, units[unit])
+            ET.SubElement(c, q("ssc", typ), attrs)
+        if comp.name in bindings:
+            pbs = ET.SubElement(el, q("ssd", "ParameterBindings"))
+            ET.SubElement(pbs, q("ssd", "ParameterBinding"), {
+                "type": "application/x-ssp-parameter-set", "source": bindings[comp.name]})
+    if connections:
+        conns = ET.SubElement(system, q("ssd", "Connections"))
+        for c in connections:
+            ET.SubElement(conns, q("ssd", "Connection"), {
+                "startElement": c.start_element, "startConnector": c.start_connector,
+                "endElement": c.end_element, "endConnector": c.end_connector})
     units_el = ET.SubElement(root, q("ssd", "Units"))
-    for unit in used_units:
+    for unit, base in used_units.items():
         u = ET.SubElement(units_el, q("ssc", "Unit"), {"name": unit})
-        ET.SubElement(u, q("ssc", "BaseUnit"), units[unit])
-    de = md.find("DefaultExperiment")
-    exp = {}
-    if de is not None:
-        for key in ("startTime", "stopTime"):
-            if de.get(key) is not None:
-                exp[key] = de.get(key)
-    ET.SubElement(root, q("ssd", "DefaultExperiment"), exp)
+        ET.SubElement(u, q("ssc", "BaseUnit"), base)
+    ET.SubElement(root, q("ssd", "DefaultExperiment"), components[0].fmu.default_experiment())
     ET.indent(root, space="  ")
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
 
 
-def ssd_filename(case: str) -> str:
-    return "SystemStructure.ssd" if case == DEFAULT_CASE else f"{case}.ssd"
+def ssd_filename(case: str, default: str = DEFAULT_CASE) -> str:
+    return DEFAULT_SSD if case == default else f"{case}.ssd"
 
 
-def make_ssp(fmu: Path, ssv_dir: Path, out: Path) -> Path:
-    if not fmu.is_file():
-        raise SystemExit(f"FMU not found: {fmu} (build it with `bash scripts/build_fmu.sh`)")
-    md = read_fmu_description(fmu)
-    variables, units = fmu_variables(md), fmu_units(md)
-    for case in CASES:
-        check_ssv(ssv_dir / f"{case}.ssv", case, variables)
+def _add(z: zipfile.ZipFile, arcname: str, data: bytes) -> None:
+    info = zipfile.ZipInfo(arcname, date_time=ZIP_DATE)
+    # FMUs are zips already; SSP allows stored (0) and deflated (8) only.
+    info.compress_type = zipfile.ZIP_STORED if arcname.endswith(".fmu") else zipfile.ZIP_DEFLATED
+    info.external_attr = 0o644 << 16
+    z.writestr(info, data)
 
+
+def write_archive(out: Path, entries: dict) -> Path:
+    """A zip of arcname -> bytes, written atomically."""
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(out.suffix + ".tmp")
-
-    def add(z, arcname, data, compress=zipfile.ZIP_DEFLATED):
-        info = zipfile.ZipInfo(arcname, date_time=ZIP_DATE)
-        info.compress_type = compress
-        info.external_attr = 0o644 << 16
-        z.writestr(info, data)
-
     with zipfile.ZipFile(tmp, "w") as z:
-        for case in CASES:
-            add(z, ssd_filename(case), build_ssd(case, variables, units, md))
-        add(z, FMU_IN_SSP, fmu.read_bytes(), zipfile.ZIP_STORED)  # already compressed
-        for case in CASES:
-            add(z, f"resources/{case}.ssv", (ssv_dir / f"{case}.ssv").read_bytes())
+        for arcname, data in entries.items():
+            _add(z, arcname, data)
     tmp.replace(out)
     return out
+
+
+def make_ssp(fmu_path: Path, ssv_dir: Path, out: Path) -> Path:
+    fmu = Fmu(fmu_path)
+    variables = fmu.variables()
+    for case in CASES:
+        check_ssv(ssv_dir / f"{case}.ssv", case, variables)
+    conveyor = Component(COMPONENT, fmu, OUTPUTS)
+    entries = {}
+    for case in CASES:
+        desc = f"ShellConveyor FMU with load case {case} (model documentation §5)"
+        entries[ssd_filename(case)] = build_ssd(case, desc, [conveyor], [],
+                                                {COMPONENT: f"resources/{case}.ssv"})
+    entries[conveyor.source] = fmu.path.read_bytes()
+    for case in CASES:
+        entries[f"resources/{case}.ssv"] = (ssv_dir / f"{case}.ssv").read_bytes()
+    return write_archive(out, entries)
+
+
+def variant_names(ssp: Path) -> dict:
+    """root SSD file name -> the name attribute of its SystemStructureDescription."""
+    with zipfile.ZipFile(ssp) as z:
+        return {n: ET.fromstring(z.read(n)).get("name")
+                for n in z.namelist() if "/" not in n and n.endswith(".ssd")}
+
+
+def select_variant(ssp: Path, name: str, out: Path) -> Path:
+    """A copy of `ssp` whose default variant (SystemStructure.ssd) is the variant `name`.
+
+    For tools that read SystemStructure.ssd only; the other variants stay,
+    each under its own name.
+    """
+    variants = variant_names(ssp)
+    by_name = {v: k for k, v in variants.items()}
+    if name not in by_name:
+        raise SystemExit(f"{ssp}: no variant named {name!r} (has {sorted(by_name)})")
+    with zipfile.ZipFile(ssp) as z:
+        entries = {}
+        for n in z.namelist():
+            arcname = n
+            if n in variants:
+                arcname = DEFAULT_SSD if variants[n] == name else f"{variants[n]}.ssd"
+            entries[arcname] = z.read(n)
+    return write_archive(out, dict(sorted(entries.items(), key=lambda kv: kv[0] != DEFAULT_SSD)))
 
 
 def main(argv=None) -> int:
@@ -209,14 +293,20 @@ def main(argv=None) -> int:
     ap.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help="the FMU (default dist/ShellConveyor.fmu)")
     ap.add_argument("--ssv-dir", type=Path, default=DEFAULT_SSV_DIR,
                     help="directory of the <case>.ssv files (default scripts/ssp)")
-    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="the SSP (default dist/ShellConveyor.ssp)")
+    ap.add_argument("--out", type=Path, default=None, help="the SSP (default dist/ShellConveyor.ssp)")
+    ap.add_argument("--select", metavar="CASE", choices=CASES,
+                    help="instead: copy --ssp with CASE as its default variant to --out")
+    ap.add_argument("--ssp", type=Path, default=DEFAULT_OUT, help="the archive --select reads")
     args = ap.parse_args(argv)
-    out = make_ssp(args.fmu, args.ssv_dir, args.out)
-    with zipfile.ZipFile(out) as z:
-        names = z.namelist()
+    if args.select:
+        if args.out is None:
+            ap.error("--select needs --out")
+        out = select_variant(args.ssp, args.select, args.out)
+    else:
+        out = make_ssp(args.fmu, args.ssv_dir, args.out or DEFAULT_OUT)
     print(f"wrote {out}:")
-    for n in names:
-        print(f"  {n}")
+    for n, v in variant_names(out).items():
+        print(f"  {n}: {v}")
     return 0
 
 

@@ -7,8 +7,10 @@
 #     (stddef.h in its resource directory); else apt's libclang-dev;
 #   - valgrind that runs; a python3 whose venv module makes a venv with pip
 #     (else apt's python3-venv); clippy and rustfmt (rustup components);
+#   - libtbb.so.12 in the linker's cache, which ecospy's library links (else
+#     apt's libtbb12);
 #   - the venv .venv with scripts/requirements.txt (fmpy, numpy, matplotlib,
-#     pytest, Dask, pyarrow).
+#     pytest, Dask, pyarrow, and the SSP engines libcosimpy and ecospy).
 # Unless SHELL_CONVEYOR_HOST_ONLY=1, also the other platforms: the commands
 # of the mingw-w64 and aarch64 cross compilers, the aarch64 C library, wine
 # and qemu-aarch64; and the Rust targets x86_64-pc-windows-gnu and
@@ -56,6 +58,8 @@ venv_works() {
   return $status
 }
 [ -x .venv/bin/python ] || venv_works || need_apt+=(python3-venv)
+# ecospy's libecosc.so links libtbb.so.12 (oneTBB), which its wheel does not ship.
+ldconfig -p 2>/dev/null | awk '{print $1}' | grep -qx 'libtbb\.so\.12' || need_apt+=(libtbb12)
 
 cross_targets=(x86_64-pc-windows-gnu aarch64-unknown-linux-gnu)
 has_rustup_target() {

@@ -206,13 +206,15 @@ def test_ssd_files(ssp, root_ssds, fmu_md):
                 assert unit in fmu_units and unit in ssd_units, (name, unit)
                 assert ssd_units[unit] == clean(fmu_units[unit])
 
-        # the system input feeds the FMU's valve_command
-        sys_in = [c.get("name") for c in system.iterfind("ssd:Connectors/ssd:Connector", NS)
-                  if c.get("kind") == "input"]
-        assert sys_in == ["valve_command"]
-        conns = [(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
-                 for c in system.iterfind("ssd:Connections/ssd:Connection", NS)]
-        assert conns == [(None, "valve_command", comp.get("name"), "valve_command")]
+        # Nothing a master would drive with 0: no system connectors, no input
+        # connectors (valve_command keeps its start 1, F_N comes from the
+        # binding), and no connection (the one component has nothing to connect).
+        assert system.find("ssd:Connectors", NS) is None, f"{fname}: system connectors"
+        kinds_here = [c.get("kind") for c in comp.iterfind("ssd:Connectors/ssd:Connector", NS)]
+        assert "input" not in kinds_here, f"{fname}: an input connector nothing drives"
+        assert set(kinds_here) == {"output"}, kinds_here
+        assert system.find("ssd:Connections", NS) is None
+        assert variables["valve_command"]["start"] is not None and float(variables["valve_command"]["start"]) == 1.0
 
         bindings = comp.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS)
         assert len(bindings) == 1, f"{fname}: one binding per variant (SSP applies all bindings)"
@@ -306,15 +308,54 @@ def test_full_dirty_from_ssp(ssp, fmu_from_ssp, dof):
     assert np.max(rf["p1"]) > np.max(re_["p1"]), (np.max(rf["p1"]), np.max(re_["p1"]))
 
 
-def test_fmpy_simulate_ssp_default_variant(ssp):
-    """fmpy's SSP master runs the default variant through the system input.
+def test_select_variant(ssp, root_ssds, tmp_path):
+    """A tool without variant support gets a copy whose default is the case asked for."""
+    out = make_ssp.select_variant(ssp, "full_dirty", tmp_path / "full_dirty.ssp")
+    with zipfile.ZipFile(ssp) as a, zipfile.ZipFile(out) as b:
+        assert b.testzip() is None
+        assert b.read("SystemStructure.ssd") == a.read("full_dirty.ssd")
+        assert b.read("empty_clean.ssd") == a.read("SystemStructure.ssd")
+        assert "full_dirty.ssd" not in b.namelist()
+        others = [n for n in a.namelist() if not n.endswith(".ssd")]
+        assert others and all(a.read(n) == b.read(n) for n in others)
+        assert len(b.namelist()) == len(a.namelist())
+    assert make_ssp.variant_names(out)["SystemStructure.ssd"] == "full_dirty"
+    assert sorted(make_ssp.variant_names(out).values()) == sorted(CASES)
+    from fmpy.ssp.ssd import read_ssd
+    ssd = read_ssd(str(out), validate=True)
+    (comp,) = ssd.system.elements
+    (ps,) = comp.parameterBindings[0].parameterValues
+    assert {p.name: float(p.value) for p in ps.parameters} == cc.LOAD_CASES["full_dirty"]
+    with pytest.raises(SystemExit):
+        make_ssp.select_variant(ssp, "half_full", tmp_path / "x.ssp")
 
-    It neither applies the SSD's parameter bindings nor gives unconnected
-    inputs their start values (connectors start at 0.0), so valve_command
-    must be fed as an input; the default variant (empty_clean) equals the
-    FMU's defaults, so the result is the paper's first pass.
+
+def test_build_ssd_refuses_inputs_nothing_drives(fmu_path):
+    """An input is a connector only where a connection drives it; connections join components."""
+    fmu = make_ssp.Fmu(fmu_path)
+    comp = make_ssp.Component("A", fmu, ("x_conv",))
+    with pytest.raises(SystemExit):
+        make_ssp.build_ssd("t", "", [make_ssp.Component("A", fmu, ("valve_command",))], [], {})
+    with pytest.raises(SystemExit):  # from the system (no startElement)
+        make_ssp.build_ssd("t", "", [comp], [make_ssp.Connection("", "valve_command", "A", "valve_command")], {})
+    # a driven input becomes a connector of kind input
+    b = make_ssp.Component("B", fmu, ())
+    ssd = ET.fromstring(make_ssp.build_ssd("t", "", [comp, b], [make_ssp.Connection("A", "x_conv", "B", "F_N")], {}))
+    kinds = {(c.get("name"), c.get("kind")) for c in ssd.iterfind(".//ssd:Component[@name='B']//ssd:Connector", NS)}
+    assert kinds == {("F_N", "input")}
+
+
+def test_standard_prefixes(ssp):
+    """Every element carries the prefix the SSP 1.0 schemas use (ssd:, ssc:, ssv:).
+
+    Namespace-aware readers do not care; readers that match prefixed tag
+    names literally (Ecos) find nothing otherwise.
     """
-    from fmpy.ssp.simulation import simulate_ssp
-    r = simulate_ssp(str(ssp), stop_time=4.0, step_size=1e-3, input={"valve_command": lambda t: 1.0})
-    assert abs(r["ShellConveyor.x_conv"][-1] - 0.18849555921538755) < 1e-6
-    assert r["ShellConveyor.passes"][-1] == 1
+    import re
+    with zipfile.ZipFile(ssp) as z:
+        for n in z.namelist():
+            if n.endswith((".ssd", ".ssv")):
+                tags = set(re.findall(r"<(?![?!])/?([\w.:-]+)", z.read(n).decode()))
+                want = {"ssd", "ssc"} if n.endswith(".ssd") else {"ssv", "ssc"}
+                assert tags and {t.split(":")[0] for t in tags if ":" in t} <= want, (n, tags)
+                assert all(":" in t for t in tags), (n, tags)
