@@ -3,11 +3,13 @@
 # x86-64 and Linux aarch64 binaries; --host-only or SHELL_CONVEYOR_HOST_ONLY=1
 # for Linux x86-64 alone) and runs the paper's scenarios and a loading cycle
 # (both directions, a pause, one bed by hand) through fmpy, writing CSV
-# results and PNG plots into out/, and the FMI cross-check tree into
-# out/cross-check/.
+# results and PNG plots into out/, the FMI cross-check tree into
+# out/cross-check/, and dist/ShellConveyor.ssp with its four load cases, run
+# in libcosim (out/ssp/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/build_fmu.sh "$@"
 .venv/bin/python scripts/run_paper.py --fmu dist/ShellConveyor.fmu --out out
 .venv/bin/python scripts/loading_cycle.py --fmu dist/ShellConveyor.fmu --out out
 .venv/bin/python scripts/cross_check.py --fmu dist/ShellConveyor.fmu --out out/cross-check
+.venv/bin/python scripts/make_ssp.py && .venv/bin/python scripts/run_ssp.py --engine libcosim --out out/ssp

@@ -72,6 +72,7 @@ def run_libcosim(ssp: Path, case: str, outputs: list, n: int, step: float, overr
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy._internal import get_last_error_message
 
     log_output_level(CosimLogLevel.ERROR)  # else every FMU log line at trace level
     d = workdir / "libcosim"
@@ -92,7 +93,8 @@ def run_libcosim(ssp: Path, case: str, outputs: list, n: int, step: float, overr
     get = {"Real": obs.last_real_values, "Integer": obs.last_integer_values, "Boolean": obs.last_boolean_values}
     rows = []
     for _ in range(n):
-        ex.step()
+        if not ex.step():
+            raise RuntimeError(f"libcosim: {get_last_error_message()}")
         rows.append([get[typ](index, [variables[name].reference])[0] for name, typ in outputs])
     return rows
 
@@ -108,7 +110,8 @@ def run_ecos(ssp: Path, case: str, outputs: list, n: int, step: float, overrides
                 sim.set_integer(ident, value)
             else:
                 sim.set_real(ident, float(value))
-        sim.init(parameter_set=case)
+        if not sim.init(parameter_set=case):
+            raise RuntimeError(f"Ecos: init with parameter set {case!r} failed")
         get = {"Real": sim.get_real, "Integer": sim.get_integer, "Boolean": sim.get_bool}
         rows = []
         for _ in range(n):

@@ -359,3 +359,32 @@ def test_standard_prefixes(ssp):
                 want = {"ssd", "ssc"} if n.endswith(".ssd") else {"ssv", "ssc"}
                 assert tags and {t.split(":")[0] for t in tags if ":" in t} <= want, (n, tags)
                 assert all(":" in t for t in tags), (n, tags)
+
+
+def test_readme_load_case_table():
+    """The README's table of load cases says what scripts/ssp/*.ssv and the default variant say."""
+    text = (REPO_ROOT / "README.md").read_text()
+    section = text[text.index("### Load cases"):]
+    header, rows = None, {}
+    for line in section.splitlines():
+        if not line.startswith("|"):
+            if rows:
+                break
+            continue
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if header is None:
+            header = cells
+        elif cells[0].startswith("`"):
+            rows[cells[0].split("`")[1]] = (cells[0], dict(zip(header, cells)))
+    assert list(rows) == list(CASES), list(rows)
+    columns = {"m_conveyor": "`m_conveyor` [kg]", "F_N": "`F_N` [N]", "f": "`f` [1]"}
+    for case, (label, row) in rows.items():
+        ssv = parse_ssv(ET.parse(SSV_DIR / f"{case}.ssv").getroot())
+        assert set(ssv) == set(columns)
+        for name, col in columns.items():
+            assert float(row[col]) == ssv[name][0], (case, name, row[col], ssv[name][0])
+            assert columns[name].endswith(f"[{ssv[name][1]}]"), (name, ssv[name][1])
+        assert float(row["f·F_N [N]"]) == pytest.approx(ssv["f"][0] * ssv["F_N"][0], rel=1e-12)
+        conveyor, guides = case.split("_")
+        assert row["conveyor, guides"] == f"{conveyor}, {guides}"
+        assert ("(default)" in label) == (case == make_ssp.DEFAULT_CASE)

@@ -128,3 +128,23 @@ def test_fmpy_master_moves_the_conveyor_without_inputs(ssp):
     assert abs(r["ShellConveyor.x_conv"][-1] - PITCH) < 1e-6
     assert r["ShellConveyor.passes"][-1] == 1
     assert r["ShellConveyor.F_f"][-1] == pytest.approx(100.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("case", ("empty_clean", "full_clean"))
+def test_libcosim_runs_the_archive_itself(case, ssp, tmp_path):
+    """libcosim takes the .ssp as it is and applies its default variant's binding."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    log_output_level(CosimLogLevel.ERROR)
+    archive = run_ssp.case_archive(ssp, case, tmp_path)
+    ex = CosimExecution.from_ssp_file(str(archive), step_size=1_000_000)
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    index = ex.slave_index_from_instance_name(make_ssp.COMPONENT)
+    vr = {v.name.decode(): v.reference for v in ex.slave_variables(index)}
+    assert ex.simulate_until(round(STOP * 1e9))
+    x, f_f = obs.last_real_values(index, [vr["x_conv"], vr["F_f"]])
+    assert f_f == pytest.approx(cc.friction_force(case), rel=1e-12)
+    assert obs.last_integer_values(index, [vr["passes"]]) == [1]
+    assert abs(x - PITCH) < 1e-6
