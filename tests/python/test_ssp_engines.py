@@ -48,13 +48,16 @@ def reference(fmu_path):
     unzipdir = extract(str(fmu_path))
 
     @lru_cache(maxsize=None)
-    def run(case: str, dof: int) -> dict:
+    def run(case: str, dof: int, m_conveyor: float | None = None) -> dict:
         fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
                         modelIdentifier=md.coSimulation.modelIdentifier, instanceName="reference")
         fmu.instantiate()
         fmu.setupExperiment(startTime=0.0)
         fmu.setInteger([vr["dof"]], [dof])
-        for name, value in cc.LOAD_CASES[case].items():
+        values = dict(cc.LOAD_CASES[case])
+        if m_conveyor is not None:
+            values["m_conveyor"] = m_conveyor
+        for name, value in values.items():
             fmu.setReal([vr[name]], [value])
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
@@ -105,6 +108,16 @@ def test_engine_runs_the_load_case(engine, case, dof, ssp, reference):
     moving = r["engaged"]
     assert np.all(r["x_conv"][moving] > r["passes"][moving] * PITCH - 1e-6)
     assert np.all(r["x_conv"][moving] < (r["passes"][moving] + 1) * PITCH + 1e-6)
+
+
+@pytest.mark.parametrize("dof", (1, 2))
+def test_the_comparison_sees_the_mass(reference, dof):
+    """F_f shows f and F_N arrived; the trajectories show the mass: the full
+    conveyor with the empty one's mass is off by far more than 1e-9 of range."""
+    full = reference("full_clean", dof)
+    light = reference("full_clean", dof, cc.LOAD_CASES["empty_clean"]["m_conveyor"])
+    for name in COMPARED:
+        assert np.max(np.abs(full[name] - light[name])) > 1e-5 * np.ptp(full[name]), name
 
 
 def test_engines_agree_on_a_dirty_case(ssp):
