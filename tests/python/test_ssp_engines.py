@@ -161,3 +161,24 @@ def test_libcosim_runs_the_archive_itself(case, ssp, tmp_path):
     assert f_f == pytest.approx(cc.friction_force(case), rel=1e-12)
     assert obs.last_integer_values(index, [vr["passes"]]) == [1]
     assert abs(x - PITCH) < 1e-6
+
+
+def test_readme_systems_examples_run(ssp, tmp_path, monkeypatch, capsys):
+    """The README's Python examples for the three engines run as written and
+    print x_conv at one pitch and F_f of full_dirty."""
+    import re
+    text = (REPO_ROOT / "README.md").read_text()
+    section = text[text.index("## Systems"):text.index("### Load cases")]
+    blocks = re.findall(r"```python\n(.*?)```", section, re.S)
+    assert [b.splitlines()[0] for b in blocks] == ["# libcosim: times and step sizes in nanoseconds", "# Ecos",
+                                                   "# fmpy: simulate_ssp wants hierarchical names, <component>.<variable>"]
+    (tmp_path / "dist").mkdir()
+    shutil.copy(ssp, tmp_path / "dist" / "ShellConveyor.ssp")
+    make_ssp.select_variant(ssp, "full_dirty", tmp_path / "out" / "full_dirty.ssp")
+    monkeypatch.chdir(tmp_path)
+    for block in blocks:
+        capsys.readouterr()
+        exec(compile(block, "README.md", "exec"), {})
+        numbers = [float(v) for v in re.findall(r"[-+]?\d+\.\d+(?:e[-+]?\d+)?", capsys.readouterr().out)]
+        assert len(numbers) == 2, (block.splitlines()[0], numbers)
+        assert abs(numbers[0] - PITCH) < 1e-6 and numbers[1] == pytest.approx(cc.friction_force("full_dirty"))
