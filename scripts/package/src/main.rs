@@ -7,6 +7,11 @@
 //! for it (FMI 2.0: `linux64`, `win64`, ...). A platform FMI 2.0 names no
 //! folder for is left out of an FMI 2.0 FMU, with a note.
 //!
+//! The icon (`icon/icon.png`, rendered from `icon/icon.svg`) goes where the
+//! standard puts it (its section "Structure of the ZIP file"): `model.png` at
+//! the root of an FMI 2.0 FMU, `terminalsAndIcons/icon.png` and `icon.svg`
+//! in an FMI 3.0 FMU (where the PNG is required whenever the SVG is there).
+//!
 //! The older form `fmu-package LIBRARY MODEL_DIR OUTPUT` packs LIBRARY as
 //! the x86_64-linux binary.
 
@@ -45,6 +50,18 @@ const PLATFORMS: &[Platform] = &[
     Platform { fmi3: "aarch64-linux", fmi2: None, extension: "so" },
     Platform { fmi3: "aarch64-darwin", fmi2: None, extension: "dylib" },
 ];
+
+const ICON_PNG: &[u8] = include_bytes!("../icon/icon.png");
+const ICON_SVG: &[u8] = include_bytes!("../icon/icon.svg");
+
+/// The icon files of an FMU of `version` and their place in the archive.
+fn icons(version: &str) -> Vec<(&'static str, &'static [u8])> {
+    if version.starts_with("2.") {
+        vec![("model.png", ICON_PNG)]
+    } else {
+        vec![("terminalsAndIcons/icon.png", ICON_PNG), ("terminalsAndIcons/icon.svg", ICON_SVG)]
+    }
+}
 
 /// The fmiVersion attribute of the root element.
 fn fmi_version(xml: &str) -> Option<&str> {
@@ -118,6 +135,9 @@ fn package(
     add("modelDescription.xml", xml.as_bytes())?;
     for (name, binary) in &binaries {
         add(name, binary)?;
+    }
+    for (name, bytes) in icons(version) {
+        add(name, bytes)?;
     }
     let documentation = model_dir.join("documentation");
     for path in files_below(&documentation).map_err(|e| e.to_string())? {
