@@ -120,14 +120,17 @@ def summary(res: dict) -> list:
     return lines
 
 
-def plot(path: Path, res: dict) -> None:
+def figure(res: dict, compact: bool = False):
+    """The cycle over time: x, omega1, pressures, Q_G, crank torque and speed,
+    valve; `compact` (the documentation's figure) keeps x, omega1, pressures
+    and the valve with the crank torque."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     d = res["data"]
     t = d["time"]
-    fig, ax = plt.subplots(7, 1, figsize=(11, 14), sharex=True)
+    fig, ax = plt.subplots(4 if compact else 7, 1, figsize=(9, 7.6) if compact else (11, 14), sharex=True)
     ax[0].plot(t, d["x_conv"] * 1e3, color="tab:blue")
     for k in range(-1, 4):
         ax[0].axhline(k * res["x_step"] * 1e3, color="0.8", lw=0.8, zorder=0)
@@ -138,28 +141,44 @@ def plot(path: Path, res: dict) -> None:
     ax[2].plot(t, d["p2"] * 1e-6, label="$p_2$")
     ax[2].set_ylabel("pressure [MPa]")
     ax[2].legend(loc="upper right")
-    ax[3].plot(t, d["Q_G"] * 6e4, color="tab:purple")
-    ax[3].set_ylabel("$Q_G$ [L/min]")
-    ax[4].plot(t, d["M_hand"], color="tab:brown")
-    ax[4].set_ylabel("$M_{hand}$ [N m]")
-    ax[5].plot(t, d["omega_hand"], color="tab:olive")
-    ax[5].set_ylabel("crank $\\omega_{hand}$ [rad/s]")
-    ax[6].plot(t, d["valve_opening"], color="tab:green", label="spool opening $u$")
-    ax[6].step(t, d["valve_command"], where="post", color="k", lw=0.8, ls="--", label="valve_command")
-    ax[6].set_ylabel("valve [1]")
-    ax[6].set_xlabel("time [s]")
-    ax[6].legend(loc="upper right")
+    if not compact:
+        ax[3].plot(t, d["Q_G"] * 6e4, color="tab:purple")
+        ax[3].set_ylabel("$Q_G$ [L/min]")
+        ax[4].plot(t, d["M_hand"], color="tab:brown")
+        ax[4].set_ylabel("$M_{hand}$ [N m]")
+        ax[5].plot(t, d["omega_hand"], color="tab:olive")
+        ax[5].set_ylabel("crank $\\omega_{hand}$ [rad/s]")
+    valve = ax[-1]
+    valve.plot(t, d["valve_opening"], color="tab:green", label="spool opening $u$")
+    valve.step(t, d["valve_command"], where="post", color="k", lw=0.8, ls="--", label="valve_command")
+    if compact:
+        valve.plot(t, d["M_hand"] / res["hand_torque"], color="tab:brown", lw=1.0,
+                   label=f"M_hand / {res['hand_torque']:g} N m")
+    valve.set_ylabel("valve [1]")
+    valve.set_xlabel("time [s]")
+    valve.legend(loc="lower right" if compact else "upper right", fontsize=8 if compact else None)
     shades = ("#eef5ff", "#fff1e6", "#f2f2f2", "#eefbea", "#ffffff")
     for (label, t0, t1), colour in zip(res["phases"], shades):
         for a in ax:
             a.axvspan(t0, t1, color=colour, zorder=-2)
-        ax[0].text(0.5 * (t0 + t1), ax[0].get_ylim()[1], label, ha="center", va="top", fontsize=8)
+        ax[0].text(0.5 * (t0 + t1), ax[0].get_ylim()[1], label, ha="center", va="top", fontsize=7 if compact else 8)
     for a in ax:
         a.grid(True, lw=0.3)
-    fig.suptitle(f"ShellConveyor loading cycle: dof {res['dof']}, {res['load_case']}\nforwards two beds, "
-                 f"back one, pause, one bed by hand ({res['hand_torque']:g} N m) with the hydraulics off\n"
-                 f"(the crank turns with the drive: omega_hand = omega1/i_hand)")
+    if compact:
+        fig.suptitle(f"Loading cycle, {res['load_case']}, dof {res['dof']}: two beds forwards, one back, "
+                     f"pause, one bed by hand")
+    else:
+        fig.suptitle(f"ShellConveyor loading cycle: dof {res['dof']}, {res['load_case']}\nforwards two beds, "
+                     f"back one, pause, one bed by hand ({res['hand_torque']:g} N m) with the hydraulics off\n"
+                     f"(the crank turns with the drive: omega_hand = omega1/i_hand)")
     fig.tight_layout()
+    return fig
+
+
+def plot(path: Path, res: dict) -> None:
+    import matplotlib.pyplot as plt
+
+    fig = figure(res)
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
