@@ -45,6 +45,7 @@ has_clang_headers() {
 }
 { has_libclang && has_clang_headers; } || need_apt+=(libclang-dev)
 valgrind --version >/dev/null 2>&1 || need_apt+=(valgrind)
+need_command chromium chromium # the documentation's browser test and figure script run `chromium`
 
 # What `python3 -m venv` needs: venv itself, and ensurepip with its wheels.
 venv_works() {
