@@ -64,68 +64,80 @@ def variables(xml_path: Path = XML) -> list[dict]:
             "type": typed.tag,
             "unit": typed.get("unit"),
             "start": typed.get("start"),
+            "min": typed.get("min"),
+            "max": typed.get("max"),
             "derivative": typed.get("derivative"),
             "description": v.get("description", ""),
         })
     return result
 
 
-def row(cells: list[str], numeric: set[int]) -> str:
-    tds = "".join(f'<td class="n">{c}</td>' if i in numeric else f"<td>{c}</td>" for i, c in enumerate(cells))
-    return f"<tr>{tds}</tr>"
-
-
-def table(headers: list[str], rows: list[list[str]], numeric: set[int]) -> str:
-    head = "<tr>" + "".join(f"<th>{h}</th>" for h in headers) + "</tr>"
-    return "\n".join(["<table>", head, *(row(r, numeric) for r in rows), "</table>"])
+def value_range(v: dict) -> str:
+    """min … max of the XML ('' if it gives neither)."""
+    if v["min"] is None and v["max"] is None:
+        return ""
+    return f"{html.escape(v['min'] or '−∞')} … {html.escape(v['max'] or '∞')}"
 
 
 def code(name: str) -> str:
     return f"<code>{html.escape(name)}</code>"
 
 
-def blocks(vs: list[dict]) -> dict[str, str]:
-    def of(causality):
-        return sorted((v for v in vs if v["causality"] == causality), key=lambda v: v["vr"])
+# The columns a table may have: header, cell of a variable, right-aligned.
+COLUMNS = {
+    "vr": (lambda v: str(v["vr"]), True),
+    "name": (lambda v: code(v["name"]), False),
+    "causality": (lambda v: v["causality"], False),
+    "unit": (lambda v: pretty_unit(v["unit"], v["type"]), False),
+    "start": (lambda v: html.escape(v["start"] or ""), True),
+    "range": (value_range, True),
+    "variability": (lambda v: v["variability"], False),
+    "description": (lambda v: html.escape(v["description"]), False),
+    "src": (lambda v: SOURCE.get(v["name"], "–"), False),
+}
 
-    esc = html.escape
-    parameters = table(
-        ["vr", "name", "start", "unit", "variability", "description", "src"],
-        [[str(v["vr"]), code(v["name"]), esc(v["start"] or ""), pretty_unit(v["unit"], v["type"]),
-          v["variability"], esc(v["description"]), SOURCE.get(v["name"], "–")] for v in of("parameter")],
-        {0, 2})
-    calculated = table(
-        ["vr", "name", "unit", "description"],
-        [[str(v["vr"]), code(v["name"]), pretty_unit(v["unit"], v["type"]), esc(v["description"])]
-         for v in of("calculatedParameter")],
-        {0})
+
+def table(headers: list[str], vs: list[dict], extra=None) -> str:
+    """One row per variable; a range column only where the XML gives one."""
+    headers = [h for h in headers if h != "range" or any(value_range(v) for v in vs)]
+    lines = ["<table>", "<tr>" + "".join(f"<th>{h}</th>" for h in headers) + "</tr>"]
+    for v in vs:
+        cells = []
+        for h in headers:
+            cell, numeric = COLUMNS[h]
+            text = cell(v) + (extra(v) if extra and h == "description" else "")
+            cells.append(f'<td class="n">{text}</td>' if numeric else f"<td>{text}</td>")
+        lines.append("<tr>" + "".join(cells) + "</tr>")
+    lines.append("</table>")
+    return "\n".join(lines)
+
+
+def blocks(vs: list[dict]) -> dict[str, str]:
+    def of(*causalities):
+        return sorted((v for v in vs if v["causality"] in causalities), key=lambda v: v["vr"])
+
     inputs = of("input")
     counts = {}
     for v in inputs:
         counts.setdefault(v["variability"], []).append(code(v["name"]))
     summary = "; ".join(f"{len(names)} {variability} ({', '.join(names)})"
                         for variability, names in sorted(counts.items()))
-    inputs_table = f"<p>{len(inputs)} inputs: {summary}.</p>\n" + table(
-        ["vr", "name", "unit", "start", "variability", "description", "src"],
-        [[str(v["vr"]), code(v["name"]), pretty_unit(v["unit"], v["type"]), esc(v["start"] or ""),
-          v["variability"], esc(v["description"]), SOURCE.get(v["name"], "–")] for v in inputs],
-        {0, 3})
-    outputs = table(
-        ["vr", "name", "unit", "variability", "description"],
-        [[str(v["vr"]), code(v["name"]), pretty_unit(v["unit"], v["type"]), v["variability"],
-          esc(v["description"])] for v in of("output")],
-        {0})
     by_vr = {v["vr"]: v["name"] for v in vs}
-    others = sorted((v for v in vs if v["causality"] in ("local", "independent")), key=lambda v: v["vr"])
-    locals_table = table(
-        ["vr", "name", "causality", "unit", "description"],
-        [[str(v["vr"]), code(v["name"]), v["causality"], pretty_unit(v["unit"], v["type"]),
-          esc(v["description"]) + (f" (derivative of {code(by_vr[int(v['derivative'])])})"
-                                   if v["derivative"] and int(v["derivative"]) in by_vr else "")]
-         for v in others],
-        {0})
-    return {"parameters": parameters, "calculated": calculated, "inputs": inputs_table, "outputs": outputs,
-            "locals": locals_table}
+
+    def derivative_of(v):
+        target = v["derivative"] and by_vr.get(int(v["derivative"]))
+        return f" (derivative of {code(target)})" if target else ""
+
+    return {
+        "parameters": table(["vr", "name", "start", "range", "unit", "variability", "description", "src"],
+                            of("parameter")),
+        "calculated": table(["vr", "name", "unit", "description"], of("calculatedParameter")),
+        "inputs": f"<p>{len(inputs)} inputs: {summary}.</p>\n"
+                  + table(["vr", "name", "unit", "start", "range", "variability", "description", "src"], inputs),
+        "outputs": table(["vr", "name", "unit", "range", "variability", "description"], of("output")),
+        "locals": table(["vr", "name", "causality", "unit", "description"], of("local", "independent"),
+                        derivative_of),
+    }
 
 
 def render(page: str, vs: list[dict]) -> str:

@@ -404,3 +404,22 @@ def test_both_fmus_stay_small(fmu_path):
         with zipfile.ZipFile(path) as z:
             documentation = sum(i.compress_size for i in z.infolist() if i.filename.startswith("documentation/"))
         assert documentation < 1_000_000, documentation
+
+
+def test_a_line_goes_below_zero_only_as_far_as_the_page_says(conveyor, variables, page):
+    """2.4: under suction p >= -q·|omega1|/G_cav; 2.8: about -10 kPa under the crank."""
+    start = {v["name"]: float(v["start"]) for v in variables if v["start"] is not None}
+    q = start["V_G"] / (2 * np.pi)
+    result = conveyor.simulate("full_dirty", 1, stop_time=12.0,
+                               start_values={"valve_command": 0.0, "M_hand": 40.0})
+    p = np.minimum(result["p1"], result["p2"])
+    bound = -q * np.abs(result["omega1"]) / start["G_cav"]
+    assert p.min() < -1e3, "the crank should draw a line below 0 Pa"
+    assert np.all(p >= 1.02 * bound - 10.0), float(np.min(p - bound))
+    text = " ".join(page.sections["2.8"].split())
+    stated = re.search(r"below 0 Pa \(≈ −(\d+) kPa while cranking; about −(\d+) kPa in the first ([\d.]+) s", text)
+    assert stated, "2.8 no longer states the crank's suction"
+    cranking, first, within = (float(g) for g in stated.groups())
+    assert p[result["time"] > 1.0].min() == pytest.approx(-1e3 * cranking, rel=0.1)
+    assert p.min() == pytest.approx(-1e3 * first, rel=0.05)
+    assert result["time"][p.argmin()] < within
