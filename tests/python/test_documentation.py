@@ -268,7 +268,9 @@ def test_the_sections_the_readme_and_the_code_cite_exist(page):
     numbers = page.numbers()
     cited = {"README.md": cited_sections(README.read_text())}
     assert cited["README.md"], "the README cites no section: the pattern no longer matches"
-    for path in [*(REPO / "scripts").rglob("*.py"), *(REPO / "src").rglob("*.rs")]:
+    sources = [*(REPO / "scripts").rglob("*.py"), *(REPO / "src").rglob("*.rs"), *(REPO / "tests").rglob("*.py"),
+               *(REPO / "tests").rglob("*.rs")]
+    for path in sources:
         cited[str(path.relative_to(REPO))] = cited_sections(path.read_text(encoding="utf-8"))
     missing = {where: sorted(n - numbers) for where, n in cited.items() if n - numbers}
     assert not missing, f"cited sections the page does not have: {missing}"
