@@ -32,6 +32,11 @@ IMAGES = """Array.from(document.images).map(i => ({src: i.currentSrc || i.src, c
   width: i.naturalWidth, height: i.naturalHeight, attrWidth: i.getAttribute('width'),
   attrHeight: i.getAttribute('height'), shown: i.getBoundingClientRect().width}))"""
 
+# Top of each figure of section 1, and of the first equation and of section 2.
+ORDER = """(() => { const top = e => e.getBoundingClientRect().top + window.scrollY;
+  return {figures: Array.from(document.querySelectorAll('figure img')).map(i => [i.getAttribute('src'), top(i)]),
+          equation: top(document.querySelector('.eq')), equations: top(document.getElementById('s2'))}; })()"""
+
 LABELS = """Array.from(document.querySelectorAll('text.var')).map(t => { const b = t.getBBox();
   return {name: t.textContent, x: b.x, y: b.y, w: b.width, h: b.height}; })"""
 
@@ -85,6 +90,12 @@ def test_every_image_loads_and_nothing_leaves_the_fmu(browser, extracted):
         if image["attrWidth"] and not image["src"].endswith(".svg"):
             assert (int(image["attrWidth"]), int(image["attrHeight"])) == (image["width"], image["height"]), image
     assert any(url.endswith("/diagram.svg") for url in requests), "the request log misses the schematic"
+    # The machine, its cross and its behaviour come before the first formula.
+    order = browser.evaluate(ORDER)
+    tops = dict(order["figures"])
+    assert tops["diagram.svg"] < order["equation"], order
+    for src in ("figures/cross_kinematics.png", "figures/paper_pressures.png", "figures/loading_cycle.png"):
+        assert tops[src] < order["equations"], (src, order)
     assert not outside(requests, extracted), outside(requests, extracted)
     OUT.mkdir(exist_ok=True)
     name = "documentation" if (extracted / "model.png").exists() else "documentation-fmi3"
