@@ -425,3 +425,15 @@ def test_a_line_goes_below_zero_only_as_far_as_the_page_says(conveyor, variables
     assert p[result["time"] > 1.0].min() == pytest.approx(-1e3 * cranking, rel=0.1)
     assert p.min() == pytest.approx(-1e3 * first, rel=0.05)
     assert result["time"][p.argmin()] < within
+
+
+def test_the_loading_cycle_figure_is_the_cycle_the_script_runs(fmu_path):
+    import loading_cycle
+
+    drawn = json.loads(MANIFEST.read_text())["loading_cycle"]
+    cycle = loading_cycle.run(fmu_path)
+    assert [label for label, _, _ in cycle["phases"]] == [label for label, _, _ in drawn["phases"]]
+    for (_, t0, t1), (_, d0, d1) in zip(cycle["phases"], drawn["phases"]):
+        assert (t0, t1) == pytest.approx((d0, d1), rel=1e-9, abs=1e-9)
+    assert cycle["data"]["x_conv"][-1] == pytest.approx(drawn["x_end_m"], rel=1e-9, abs=1e-12)
+    assert int(cycle["data"]["passes"][-1]) == drawn["passes_end"]
