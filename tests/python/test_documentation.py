@@ -186,13 +186,16 @@ def test_the_inputs_prose_names_each_discrete_input_as_discrete(page, variables)
 # --- standards, interfaces, integrators, states -----------------------------------------
 
 
+INTERFACES = {"CoSimulation": "Co-Simulation", "ModelExchange": "Model Exchange"}
+
+
 def test_the_header_names_every_standard_and_interface_of_the_fmus(page, fmu_path):
     roots = fmu_descriptions(fmu_path)
     assert set(roots) == {"2.0", "3.0"}
     product = " ".join(page.product.split())
     for version, root in roots.items():
         assert f"FMI {version}" in product, version
-        for element, name in (("CoSimulation", "Co-Simulation"), ("ModelExchange", "Model Exchange")):
+        for element, name in INTERFACES.items():
             if root.find(element) is not None:
                 assert name in product, (version, name)
     # A claim of one standard or one interface only.
@@ -200,6 +203,14 @@ def test_the_header_names_every_standard_and_interface_of_the_fmus(page, fmu_pat
     section9 = " ".join(page.sections["9"].split())
     for version in roots:
         assert f"FMI {version}" in section9
+    # The README's opening says the same of each file.
+    opening = " ".join(README.read_text().split("## ")[0].split())
+    for version, root in roots.items():
+        name = fmu_path.name if version.startswith("2.") else fmu_path.stem + "-fmi3.fmu"
+        assert re.search(rf"{re.escape(name)}` \(FMI {re.escape(version)}\b", opening), (name, version)
+    for root in roots.values():
+        for element, name in INTERFACES.items():
+            assert root.find(element) is None or name in opening, name
 
 
 def integrator_names() -> dict[int, str]:
