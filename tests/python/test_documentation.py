@@ -448,3 +448,18 @@ def test_the_loading_cycle_figure_is_the_cycle_the_script_runs(fmu_path):
         assert (t0, t1) == pytest.approx((d0, d1), rel=1e-9, abs=1e-9)
     assert cycle["data"]["x_conv"][-1] == pytest.approx(drawn["x_end_m"], rel=1e-9, abs=1e-12)
     assert int(cycle["data"]["passes"][-1]) == drawn["passes_end"]
+
+
+def test_the_captions_state_what_the_figures_show(page):
+    drawn = json.loads(MANIFEST.read_text())["paper"]
+    text = " ".join(page.sections["1.3"].split())
+    pitch = float(re.search(r"indexes exactly one pitch \(([\d.]+) m\)", text).group(1))
+    peak = float(re.search(r"pressure peak of about ([\d.]+) MPa at the start", text).group(1))
+    for run in drawn.values():
+        assert run["x_end_m"] == pytest.approx(pitch, abs=5e-5)
+        assert run["p1_max_Pa"] * 1e-6 == pytest.approx(peak, abs=0.1)
+    end = {case: drawn[f"dof1_{case}"]["t_pass_end_s"] for case in ("empty_clean", "empty_dirty", "full_clean",
+                                                                    "full_dirty")}
+    assert "the later the pass ends" in text
+    assert end["empty_clean"] < end["full_clean"] < end["full_dirty"]
+    assert end["empty_clean"] < end["empty_dirty"] < end["full_dirty"]
