@@ -463,3 +463,12 @@ def test_the_captions_state_what_the_figures_show(page):
     assert "the later the pass ends" in text
     assert end["empty_clean"] < end["full_clean"] < end["full_dirty"]
     assert end["empty_clean"] < end["empty_dirty"] < end["full_dirty"]
+
+
+def test_the_log_categories_are_the_model_descriptions(page):
+    declared = [c.get("name") for c in ET.parse(XML).getroot().find("LogCategories")]
+    item = next(i for i in page.items if i.startswith("Log categories:"))
+    named = re.findall(r"\blog[A-Z]\w+", item)
+    assert sorted(named) == sorted(declared), (named, declared)
+    readme = re.search(r"Log categories: (.+?)\.", " ".join(README.read_text().split())).group(1)
+    assert sorted(re.findall(r"\blog[A-Z]\w+", readme)) == sorted(declared)
