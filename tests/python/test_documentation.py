@@ -472,3 +472,18 @@ def test_the_log_categories_are_the_model_descriptions(page):
     assert sorted(named) == sorted(declared), (named, declared)
     readme = re.search(r"Log categories: (.+?)\.", " ".join(README.read_text().split())).group(1)
     assert sorted(re.findall(r"\blog[A-Z]\w+", readme)) == sorted(declared)
+
+
+def test_the_load_cases_table_is_the_ssp_parameter_sets(page):
+    rows = {r[0]: r[1:] for r in page.rows if len(r) == 5 and (REPO / "scripts" / "ssp" / f"{r[0]}.ssv").is_file()}
+    files = sorted((REPO / "scripts" / "ssp").glob("*.ssv"))
+    assert sorted(rows) == sorted(p.stem for p in files)
+    ns = {"ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+    for path in files:
+        values = {p.get("name"): float(p.find("ssv:Real", ns).get("value"))
+                  for p in ET.parse(path).getroot().iterfind(".//ssv:Parameter", ns)}
+        m, f_n, f, f_f = rows[path.stem]
+        assert float(m) == values["m_conveyor"] and float(f_n) == values["F_N"], path.stem
+        numerator, denominator = (float(x) for x in f.split("/"))
+        assert numerator / denominator == pytest.approx(values["f"], rel=1e-12), path.stem
+        assert float(f_f) == pytest.approx(values["f"] * values["F_N"], rel=1e-12), path.stem
