@@ -5,7 +5,8 @@
 # binaries/linux64 and binaries/win64) and dist/ShellConveyor-fmi3.fmu
 # (FMI 3.0: x86_64-linux, x86_64-windows, aarch64-linux; with the model
 # description build.rs generates from the same declaration). Every binary is
-# also kept in dist/binaries/<FMI 3.0 platform>/.
+# also kept in dist/binaries/<FMI 3.0 platform>/. Also builds the native runner
+# of design studies, target/release/study-runner (scripts/sweep.py).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 for arg in "$@"; do
@@ -16,6 +17,8 @@ for arg in "$@"; do
 done
 bash scripts/setup.sh
 cargo build --release --locked -p shell_conveyor
+# The native runner of design studies (scripts/sweep.py), for this host.
+cargo build --release --locked -p study-runner
 mkdir -p dist/binaries/x86_64-linux
 cp target/release/libshell_conveyor.so dist/binaries/x86_64-linux/ShellConveyor.so
 binaries=(x86_64-linux=dist/binaries/x86_64-linux/ShellConveyor.so)

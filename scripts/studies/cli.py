@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from .spec import SCENARIOS, StudyError, build_study, check_against_fmu, scenario_dict, settable_variables
-from .study import FMUFile, run_study
+from .study import RUNNERS, FMUFile, run_study
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_FMU = REPO_ROOT / "dist" / "ShellConveyor.fmu"
@@ -57,7 +57,12 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--batch-size", type=int, default=None, help="runs per task (default: about 4 tasks per worker)")
     ap.add_argument("--resume", action="store_true", help="keep the rows already written to DIR/parts")
     ap.add_argument("--csv", action="store_true", help="also write DIR/sweep.csv")
-    ap.add_argument("--axes", default=None, metavar="X,Y", help="heat map axes (default: the first two varied)")
+    ap.add_argument("--axes", default=None, metavar="X[,Y]",
+                    help="plot over: two inputs (grid: heat maps) or one (line plots; a sample: one "
+                         "only) (default: the first two inputs that vary)")
+    ap.add_argument("--runner", choices=RUNNERS, default="native",
+                    help="native: the study-runner binary drives the FMU's library (default); "
+                         "python: the same runs from Python through ctypes")
     ap.add_argument("--no-plots", action="store_true", help="write the table only")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     ap.add_argument("--list", action="store_true", help="list the FMU's settable variables and exit")
@@ -96,7 +101,7 @@ def summarize(table, study) -> list[str]:
     lines = [f"{table.num_rows} runs, {int(ok.sum())} completed, {int((~ok).sum())} failed"]
     inputs = [n for n in study.columns if len(set(d[n])) > 1]
     for metric, unit, factor in (("pass_end_s", "s", 1.0), ("p1_max_Pa", "MPa", 1e-6),
-                                 ("p_min_Pa", "MPa", 1e-6)):
+                                 ("p1_pass_max_Pa", "MPa", 1e-6), ("p_min_Pa", "MPa", 1e-6)):
         values = np.array([v if v is not None else math.nan for v in d[metric]], dtype=float)
         good = ok & np.isfinite(values)
         if not good.any():
@@ -134,10 +139,19 @@ def main(argv=None) -> int:
     except StudyError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    if args.axes and (len(args.axes.split(",")) != 2
-                      or any(a not in study.columns for a in args.axes.split(","))):
-        print(f"error: --axes {args.axes}: two of {', '.join(study.columns)}", file=sys.stderr)
-        return 2
+    axes = tuple(a.strip() for a in args.axes.split(",")) if args.axes else None
+    if axes is not None:
+        varying = [n for n in study.columns if len({repr(run[n]) for run in study.runs}) > 1]
+        most = 1 if study.kind == "monte_carlo" else 2
+        if not varying:
+            print(f"error: --axes {args.axes}: no input varies in this study", file=sys.stderr)
+            return 2
+        if (not 1 <= len(axes) <= most or len(set(axes)) != len(axes)
+                or any(a not in varying for a in axes)):
+            what = "one" if most == 1 else "one or two"
+            print(f"error: --axes {args.axes}: {what} of the inputs that vary: "
+                  f"{', '.join(varying)}", file=sys.stderr)
+            return 2
     out = Path(args.out)
     print(f"{len(study.runs)} runs ({study.kind}, scenario {study.scenario['kind']}) of "
           f"{fmu.path.name} {fmu.version} {fmu.guid} -> {out}", file=sys.stderr)
@@ -145,21 +159,20 @@ def main(argv=None) -> int:
     try:
         table = run_study(study, fmu, out, workers=args.workers, scheduler=args.scheduler,
                           batch_size=args.batch_size, resume=args.resume, csv=args.csv,
-                          progress=not args.no_progress)
+                          progress=not args.no_progress, runner=args.runner)
     except StudyError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     wall = time.perf_counter() - t0
     written = [out / "sweep.parquet"] + ([out / "sweep.csv"] if args.csv else [])
+    note = ""
     if not args.no_plots:
         from . import plots
-        if study.kind == "monte_carlo":
-            written += plots.histograms(table, out)
-        else:
-            axes = tuple(args.axes.split(",")) if args.axes else plots.default_axes(table)
-            if axes is not None:
-                written += plots.heatmaps(table, axes[0], axes[1], out)
+        drawn, note = plots.plot_study(table, study.kind, axes, out)
+        written += drawn
     for line in summarize(table, study):
         print(line)
+    if note:
+        print(note)
     print(f"wrote {', '.join(str(p) for p in written)} ({wall:.1f} s)")
     return 0

@@ -9,7 +9,11 @@ import numpy as np
 # name -> (description, unit); the columns of the table, in this order
 METRICS = {
     "pass_end_s": ("end of the first roller pass", "s"),
-    "p1_max_Pa": ("maximum inlet pressure p1", "Pa"),
+    "p1_max_Pa": ("maximum inlet pressure p1 over the run: the start transient's peak (the "
+                  "lines filling as the spool opens), hardly changed by load or friction", "Pa"),
+    "p1_pass_max_Pa": ("maximum inlet pressure p1 from the end of the start transient (as for "
+                       "p_min_Pa) to the end of the first pass (or of the run, if no pass ends): "
+                       "the load pressure of the pass", "Pa"),
     "p_min_Pa": ("minimum of p1 and p2 after the start transient (lines filled above the tank "
                  "pressure p0, each past its start peak): the cavitation margin", "Pa"),
     "v_max_m_s": ("maximum conveyor velocity", "m/s"),
@@ -98,9 +102,12 @@ def metrics_of(trace: dict, alpha_e: float, p0: float) -> dict:
         e_hyd = float(np.interp(ends[-1], t, energy)) / n_passes
     else:
         e_hyd = math.nan
+    # Samples up to the first pass's end (all of the run if no pass ends).
+    window = int(np.searchsorted(t, ends[0], side="right")) if ends else len(t)
     return {
         "pass_end_s": ends[0] if ends else math.nan,
         "p1_max_Pa": maximum(p1),
+        "p1_pass_max_Pa": maximum(p1[k0:window]) if k0 < window else math.nan,
         "p_min_Pa": min(minimum(p1[k0:]), minimum(p2[k0:])),
         "v_max_m_s": maximum(trace["v_conv"]),
         "M_M_absmax_Nm": m_abs,

@@ -10,8 +10,17 @@ import pyarrow as pa
 # metric -> (title, unit, factor from SI)
 PLOTTED = {
     "pass_end_s": ("end of the first pass", "s", 1.0),
-    "p1_max_Pa": ("peak inlet pressure p1", "MPa", 1e-6),
+    "p1_max_Pa": ("peak inlet pressure p1 (start transient)", "MPa", 1e-6),
+    "p1_pass_max_Pa": ("peak inlet pressure p1 in the pass", "MPa", 1e-6),
 }
+# Line plots over one input show every metric.
+LINES = dict(PLOTTED, **{
+    "p_min_Pa": ("lowest line pressure (cavitation margin)", "MPa", 1e-6),
+    "v_max_m_s": ("peak conveyor velocity", "m/s", 1.0),
+    "M_M_absmax_Nm": ("peak |motor torque|", "N·m", 1.0),
+    "E_hyd_J": ("hydraulic energy per pass", "J", 1.0),
+})
+QUANTILES = (0.05, 0.5, 0.95)
 
 
 def _pyplot():
@@ -19,6 +28,13 @@ def _pyplot():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     return plt
+
+
+def _save(plt, fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
 
 
 def _label(table: pa.Table, name: str) -> str:
@@ -61,15 +77,11 @@ def heatmaps(table: pa.Table, x: str, y: str, out: Path) -> list[Path]:
         ax.set_ylabel(_label(table, y))
         worst = f"worst over {', '.join(others)}" if others else "one run per cell"
         ax.set_title(f"{title}\n({worst}; × = no completed pass or failed)", fontsize=9)
-        fig.tight_layout()
-        path = out / f"heatmap_{metric}.png"
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        written.append(path)
+        written.append(_save(plt, fig, out / f"heatmap_{metric}.png"))
     return written
 
 
-def histograms(table: pa.Table, out: Path, quantiles=(0.05, 0.5, 0.95)) -> list[Path]:
+def histograms(table: pa.Table, out: Path, quantiles=QUANTILES) -> list[Path]:
     """Per metric, the histogram of the completed runs with the quantiles marked."""
     plt = _pyplot()
     data = table.to_pydict()
@@ -88,21 +100,87 @@ def histograms(table: pa.Table, out: Path, quantiles=(0.05, 0.5, 0.95)) -> list[
         ax.set_ylabel("runs")
         ax.set_title(f"{title}: {len(values)} of {table.num_rows} runs with a completed pass",
                      fontsize=10)
-        fig.tight_layout()
-        path = out / f"hist_{metric}.png"
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        written.append(path)
+        written.append(_save(plt, fig, out / f"hist_{metric}.png"))
     return written
+
+
+def _groups(x: np.ndarray, sample: bool) -> list[np.ndarray]:
+    """Run indices per point of the x axis: each grid value, or for a sample bins of
+    about equal count (at least 10 runs each, at most 20 bins)."""
+    if not sample:
+        return [np.flatnonzero(x == v) for v in np.unique(x)]
+    order = np.argsort(x, kind="stable")
+    n_bins = max(1, min(20, len(x) // 10))
+    return [b for b in np.array_split(order, n_bins) if len(b)]
+
+
+def lines(table: pa.Table, x: str, out: Path, sample: bool) -> list[Path]:
+    """Per metric, the metric over one input: a line through the runs of a one-axis grid;
+    where several runs share a point (a sample, or other inputs varying) the median with
+    the 5-95 % band of those runs, and the runs as dots."""
+    plt = _pyplot()
+    data = table.to_pydict()
+    ok = np.array(data["ok"], dtype=bool)
+    xs = np.array(data[x], dtype=float)
+    written = []
+    for metric, (title, unit, factor) in LINES.items():
+        y = np.array([v * factor if v is not None else np.nan for v in data[metric]])
+        good = ok & np.isfinite(y)
+        fig, ax = plt.subplots(figsize=(7, 4))
+        groups = [g[good[g]] for g in _groups(xs, sample)]
+        groups = [g for g in groups if len(g)]
+        if groups:
+            centre = np.array([np.median(xs[g]) for g in groups])
+            q = np.array([np.quantile(y[g], QUANTILES) for g in groups])
+            if max(len(g) for g in groups) > 1:
+                ax.plot(xs[good], y[good], ".", ms=3, color="tab:gray", alpha=0.5, label="runs")
+                ax.fill_between(centre, q[:, 0], q[:, 2], color="tab:blue", alpha=0.25,
+                                label="5–95 %")
+                ax.plot(centre, q[:, 1], "-o", ms=3, color="tab:blue", label="median")
+                ax.legend(fontsize=8)
+            else:
+                ax.plot(centre, q[:, 1], "-o", ms=3, color="tab:blue")
+        ax.set_xlabel(_label(table, x))
+        ax.set_ylabel(f"{title} [{unit}]")
+        failed = int((~good).sum())
+        ax.set_title(f"{title} over {x}" + (f" ({failed} runs without a value)" if failed else ""),
+                     fontsize=10)
+        ax.grid(alpha=0.3)
+        written.append(_save(plt, fig, out / f"line_{metric}.png"))
+    return written
+
+
+def varying_inputs(table: pa.Table) -> list[str]:
+    """The inputs with more than one value in the table."""
+    return [n for n in _input_columns(table) if len(set(table.column(n).to_pylist())) > 1]
+
+
+def plot_study(table: pa.Table, kind: str, axes: tuple | None, out: Path) -> tuple[list[Path], str]:
+    """The study's plots and, where some or all cannot be drawn, why.
+
+    Grid: heat maps over two axes (given, or the first two varying inputs), a
+    line per metric over one. Sample: histograms, and lines with their band over
+    the one varying input (or the one given as --axes).
+    """
+    if not any(table.column("ok").to_pylist()):
+        return [], "no plots: no run completed"
+    varying = varying_inputs(table)
+    if kind == "monte_carlo":
+        written = histograms(table, out)
+        x = axes[0] if axes else (varying[0] if len(varying) == 1 else None)
+        if x is None:
+            return written, ("no line plots: a sample of several inputs plots over the one "
+                             "given as --axes NAME")
+        return written + lines(table, x, out, sample=True), ""
+    axes = tuple(axes) if axes else tuple(varying[:2])
+    if len(axes) == 2:
+        return heatmaps(table, axes[0], axes[1], out), ""
+    if len(axes) == 1:
+        return lines(table, axes[0], out, sample=False), ""
+    return [], "no plots: no input varies (one run), nothing to plot against"
 
 
 def _input_columns(table: pa.Table) -> list[str]:
     """The FMU inputs of the table: the columns between `run` and the metrics."""
     names = table.column_names
     return names[1:names.index("pass_end_s")]
-
-
-def default_axes(table: pa.Table) -> tuple[str, str] | None:
-    """The first two inputs with more than one value, or None."""
-    varying = [n for n in _input_columns(table) if len(set(table.column(n).to_pylist())) > 1]
-    return (varying[0], varying[1]) if len(varying) >= 2 else None

@@ -66,6 +66,42 @@ class RunFailed(Exception):
     """A run the FMU refused or could not finish; the message is the FMU's."""
 
 
+def fmu_error(call: str, status: int | None, messages: list[tuple[int, str]]) -> RunFailed:
+    """The failure of `call` with the FMU's errors (or, if it logged none, all its messages)."""
+    errors = [m for s, m in messages if s >= 2] or [m for _, m in messages]
+    what = f"{call} returned {STATUS_NAMES[status]}" if status is not None else f"{call} failed"
+    return RunFailed(f"{what}: {' | '.join(errors)}" if errors else what)
+
+
+def value_of(variables: dict, name: str, values: dict) -> float:
+    """A parameter's value in a run: set by the study, else its start value."""
+    if name in values:
+        return float(values[name])
+    return float(variables[name].start)
+
+
+def alpha_e_of(variables: dict, values: dict) -> float:
+    """Half angle of engagement, pi/2 - pi/n_slots, for locating the pass end."""
+    return math.pi / 2.0 - math.pi / value_of(variables, "n_slots", values)
+
+
+def steps_of(scenario: dict) -> tuple[float, int, tuple[int, int] | None]:
+    """(communication step, number of steps, stop-and-go's (passes, pause steps) or None)."""
+    h = float(scenario["step"])
+    kind = scenario["kind"]
+    if kind == "paper":
+        return h, int(round(float(scenario["stop_time"]) / h)), None
+    if kind == "stop_and_go":
+        pause_steps = max(1, int(round(float(scenario["pause"]) / h)))
+        return h, int(round(float(scenario["t_max"]) / h)), (int(scenario["passes"]), pause_steps)
+    raise ValueError(f"unknown scenario {kind!r}")
+
+
+def passes_missing(done: int, scenario: dict) -> RunFailed:
+    return RunFailed(f"stop-and-go: only {done} of {int(scenario['passes'])} passes within "
+                     f"t_max = {scenario['t_max']} s")
+
+
 class Timing:
     """Seconds spent in the FMU's calls and in the whole run (profile mode splits them)."""
 
@@ -158,9 +194,7 @@ class Runner:
     # --- one run --------------------------------------------------------------
 
     def _fmu_error(self, call: str, status: int | None = None) -> RunFailed:
-        errors = [m for s, m in self.messages if s >= 2] or [m for _, m in self.messages]
-        what = f"{call} returned {STATUS_NAMES[status]}" if status is not None else f"{call} failed"
-        return RunFailed(f"{what}: {' | '.join(errors)}" if errors else what)
+        return fmu_error(call, status, self.messages)
 
     def _instantiate(self) -> None:
         self.messages.clear()
@@ -219,7 +253,8 @@ class Runner:
         t0 = time.perf_counter()
         try:
             trace, _ = self._simulate(values, scenario)
-            result = metrics_of(trace, self._alpha_e(values), self._value("p0", values))
+            result = metrics_of(trace, alpha_e_of(self.variables, values),
+                                value_of(self.variables, "p0", values))
             result.update(ok=True, error="")
         except (RunFailed, FMICallException) as e:
             result = {name: math.nan for name in METRICS}
@@ -228,34 +263,13 @@ class Runner:
         self.timing.runs += 1
         return result
 
-    def _value(self, name: str, values: dict) -> float:
-        """A parameter's value in this run: set by the study, else its start value."""
-        if name in values:
-            return float(values[name])
-        return float(self.variables[name].start)
-
-    def _alpha_e(self, values: dict) -> float:
-        """Half angle of engagement, pi/2 - pi/n_slots, for locating the pass end."""
-        return math.pi / 2.0 - math.pi / self._value("n_slots", values)
-
     def _simulate(self, values: dict, scenario: dict):
         """Runs the scenario; returns (trace dict of arrays, communication step)."""
-        h = float(scenario["step"])
         tl = time.perf_counter()
         self._start(values, scenario.get("tolerance"))
         self.timing.lifecycle += time.perf_counter() - tl
 
-        kind = scenario["kind"]
-        if kind == "paper":
-            n_steps = int(round(float(scenario["stop_time"]) / h))
-            schedule = None
-        elif kind == "stop_and_go":
-            n_passes, pause = int(scenario["passes"]), float(scenario["pause"])
-            pause_steps = max(1, int(round(pause / h)))
-            n_steps = int(round(float(scenario["t_max"]) / h))
-            schedule = (n_passes, pause_steps)
-        else:
-            raise ValueError(f"unknown scenario {kind!r}")
+        h, n_steps, schedule = steps_of(scenario)
 
         n_real = len(REAL_OUTPUTS)
         reals = np.empty((n_steps + 1, n_real))
@@ -314,8 +328,7 @@ class Runner:
                     self._set_command(u)
             command[k] = u
         if schedule is not None and done < schedule[0]:
-            raise RunFailed(f"stop-and-go: only {done} of {schedule[0]} passes within "
-                            f"t_max = {scenario['t_max']} s")
+            raise passes_missing(done, scenario)
         self.timing.do_step += t_step
         self.timing.get += t_get
         n = k + 1

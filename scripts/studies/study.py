@@ -76,6 +76,15 @@ def table_schema(study: Study, fmu: FMUFile) -> pa.Schema:
     return pa.schema(fields, metadata=meta)
 
 
+def csv_header(schema: pa.Schema) -> list[str]:
+    """Column names with their units, `m_conveyor [kg]` (the CSV has no column metadata)."""
+    names = []
+    for f in schema:
+        unit = (f.metadata or {}).get(b"unit", b"").decode()
+        names.append(f"{f.name} [{unit}]" if unit else f.name)
+    return names
+
+
 def rows_to_table(rows: list[dict], study: Study, fmu: FMUFile, schema: pa.Schema) -> pa.Table:
     columns = {name: [] for name in schema.names}
     for row in rows:
@@ -135,7 +144,7 @@ def assemble(out: Path, schema: pa.Schema, n_runs: int, csv: bool = False) -> pa
     table = table.replace_schema_metadata(schema.metadata)
     _write_atomic(table, out / TABLE)
     if csv:
-        pacsv.write_csv(table, out / "sweep.csv")
+        pacsv.write_csv(table.rename_columns(csv_header(schema)), out / "sweep.csv")
     return table
 
 
@@ -200,21 +209,49 @@ def local_cluster(workers: int | None = None):
                         dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
 
 
-def default_batch_size(n_runs: int, n_workers: int) -> int:
-    """About four tasks per worker (balance, and room for a lost task), at most 32 runs each."""
-    return max(1, min(32, math.ceil(n_runs / max(1, 4 * n_workers))))
+RUNNERS = ("native", "python")
+# Runs per task at most: a native run takes about 1 ms, a Python one 10-30 ms;
+# a task then takes a few tenths of a second either way.
+MAX_BATCH = {"native": 256, "python": 32}
+
+
+def default_batch_size(n_runs: int, n_workers: int, runner: str = "native") -> int:
+    """About four tasks per worker (balance, and room for a lost task), at most MAX_BATCH runs each."""
+    return max(1, min(MAX_BATCH[runner], math.ceil(n_runs / max(1, 4 * n_workers))))
+
+
+def batch_task(runner: str, fmu_data: bytes, runner_data: bytes | None):
+    """The task function of a runner and its leading arguments."""
+    if runner == "native":
+        from .native import run_batch_native
+        return run_batch_native, (fmu_data, runner_data)
+    if runner == "python":
+        return run_batch, (fmu_data,)
+    raise StudyError(f"unknown runner {runner!r} (one of {', '.join(RUNNERS)})")
+
+
+def runner_data(runner: str) -> bytes | None:
+    """The native runner's binary (shipped to the workers like the FMU), or None."""
+    if runner != "native":
+        return None
+    from .native import RunnerMissing, binary_bytes
+    try:
+        return binary_bytes()
+    except RunnerMissing as e:
+        raise StudyError(str(e)) from None
 
 
 def run_study(study: Study, fmu: FMUFile, out: str | os.PathLike, client=None,
               workers: int | None = None, scheduler: str | None = None,
               batch_size: int | None = None, resume: bool = False, csv: bool = False,
-              progress: bool = True, on_part=None) -> pa.Table:
+              progress: bool = True, on_part=None, runner: str = "native") -> pa.Table:
     """Runs the study on Dask and returns the assembled table (also in DIR/sweep.parquet).
 
     client: an existing dask.distributed.Client (the caller closes it);
     else scheduler (address of a running cluster) or a new LocalCluster
     with `workers` processes. on_part(client, n_done) is called after each
-    part is written (the tests use it to kill a worker mid-sweep).
+    part is written (the tests use it to kill a worker mid-sweep). runner:
+    "native" (the study-runner binary) or "python" (runner.py through ctypes).
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -222,6 +259,7 @@ def run_study(study: Study, fmu: FMUFile, out: str | os.PathLike, client=None,
     schema = table_schema(study, fmu)
     parts, done = _prepare_parts(out, fingerprint, resume)
     todo = [i for i in range(len(study.runs)) if i not in done]
+    binary = runner_data(runner) if todo else None
 
     owned = []
     if todo:
@@ -241,23 +279,26 @@ def run_study(study: Study, fmu: FMUFile, out: str | os.PathLike, client=None,
                 owned += [client, cluster]
         try:
             _run_on(client, study, fmu, schema, parts, todo, batch_size, progress, len(done),
-                    on_part)
+                    on_part, runner, binary)
         finally:
             for thing in owned:
                 thing.close()
     return assemble(out, schema, len(study.runs), csv=csv)
 
 
-def _run_on(client, study, fmu, schema, parts, todo, batch_size, progress, n_done, on_part):
+def _run_on(client, study, fmu, schema, parts, todo, batch_size, progress, n_done, on_part,
+            runner, binary):
     from dask.distributed import as_completed
 
     n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-    size = batch_size or default_batch_size(len(todo), n_workers)
+    size = batch_size or default_batch_size(len(todo), n_workers, runner)
     batches = [todo[i:i + size] for i in range(0, len(todo), size)]
     data = client.scatter(fmu.data, broadcast=True, hash=False)
+    exe = client.scatter(binary, broadcast=True, hash=False) if binary is not None else None
+    task, args = batch_task(runner, data, exe)
     tag = uuid.uuid4().hex[:8]
     futures = [
-        client.submit(run_batch, data, [(i, study.runs[i]) for i in batch], study.scenario,
+        client.submit(task, *args, [(i, study.runs[i]) for i in batch], study.scenario,
                       key=f"study-batch-{tag}-{k}", retries=2, pure=False)
         for k, batch in enumerate(batches)
     ]
@@ -274,8 +315,13 @@ def _run_on(client, study, fmu, schema, parts, todo, batch_size, progress, n_don
             on_part(client, written)
 
 
-def serial_rows(study: Study, fmu: FMUFile, fresh_instance: bool = True) -> list[dict]:
-    """All runs in this process, one after the other (the reference the tests compare with)."""
-    return run_batch(fmu.data, list(enumerate(study.runs)), study.scenario,
-                     fresh_instance=fresh_instance)["rows"]
+def serial_rows(study: Study, fmu: FMUFile, fresh_instance: bool = True,
+                runner: str = "python") -> list[dict]:
+    """All runs in this process (Python) or one runner process (native), one after the
+    other: the references the tests compare with."""
+    runs = list(enumerate(study.runs))
+    if runner == "python":
+        return run_batch(fmu.data, runs, study.scenario, fresh_instance=fresh_instance)["rows"]
+    task, args = batch_task(runner, fmu.data, runner_data(runner))
+    return task(*args, runs, study.scenario)["rows"]
 
