@@ -1,29 +1,33 @@
 """Benchmark of studies (sweep.py --bench): runs per second and where a run's time goes.
 
-The paper's scenario (valve open from t = 0, 4 s, communication step
-1e-3 s unless --step is given), a grid over the friction coefficient. For dof
-1 and 2: serial in-process runs with every FMI call timed (the split of a
-run's time), then the same study through sweep's Dask path with 1 and 2
-local workers (wall time from submitting to the assembled table, the
-cluster already up and the FMU loaded on every worker); rates are the best
-of three repeats. Prints Markdown.
+The paper's scenario (valve open from t = 0, 4 s), a grid over the friction
+coefficient, dof 1 and 2. With --runner native (the default): for
+communication steps 1e-3 and 1e-4 s, the runs per second per worker of
+sweep's Dask path with 1 and 2 local workers (wall time from submitting to
+the assembled table, the cluster already up), and the runner alone in one
+process, with the time a run spends inside the FMU's doStep and getters
+(the FMU's own time) against the whole run. With --runner python: the
+earlier table at --step, every FMI call of a profiled serial run timed.
+Rates are medians of five repeats (the machine may be shared). Prints Markdown.
 """
 
 from __future__ import annotations
 
-import math
 import os
 import shutil
+import statistics
 import tempfile
 import time
 
 from .runner import load_fmu, run_batch
 from .spec import build_study, scenario_dict
-from .study import local_cluster, run_study
+from .study import local_cluster, run_study, runner_data
 
 N_RUNS = 96
-# The machine may be shared: the best of a few repeats is the least disturbed one.
-REPEATS = 3
+# The machine may be shared: medians of a few repeats.
+REPEATS = 5
+# Native runs per measurement, about a second of one worker's work.
+NATIVE_RUNS = {1e-3: 1024, 1e-4: 128}
 
 
 def _study(fmu, dof: int, step: float, n: int):
@@ -39,40 +43,94 @@ def _split(fmu, study) -> dict:
     per_run = {k: t[k] / n * 1e3 for k in ("lifecycle", "do_step", "get", "total")}
     per_run["fmu"] = per_run["lifecycle"] + per_run["do_step"] + per_run["get"]
     per_run["rest"] = per_run["total"] - per_run["fmu"]
-    best = math.inf
-    for _ in range(REPEATS):
-        start = time.perf_counter()
-        run_batch(fmu.data, list(enumerate(study.runs)), study.scenario)
-        best = min(best, time.perf_counter() - start)
-    per_run["serial_runs_per_s"] = len(study.runs) / best
+    per_run["serial_runs_per_s"] = len(study.runs) / _median_time(
+        lambda: run_batch(fmu.data, list(enumerate(study.runs)), study.scenario))
     return per_run
 
 
-def _dask_rate(fmu, study, workers: int) -> float:
+def _median_time(work) -> float:
+    times = []
+    for _ in range(REPEATS):
+        start = time.perf_counter()
+        work()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def _dask_rate(fmu, study, workers: int, runner: str = "python") -> float:
     from dask.distributed import Client
     cluster = local_cluster(workers)
     client = Client(cluster)
     out = tempfile.mkdtemp(prefix="study_bench_")
     try:
         client.run(load_fmu, fmu.data)  # every worker unpacks the FMU before the clock starts
-        run_study(study, fmu, out, client=client, progress=False)  # warm-up
-        best = math.inf
-        for _ in range(REPEATS):
-            start = time.perf_counter()
-            run_study(study, fmu, out, client=client, progress=False)
-            best = min(best, time.perf_counter() - start)
-        return len(study.runs) / best
+        run_study(study, fmu, out, client=client, progress=False, runner=runner)  # warm-up
+        return len(study.runs) / _median_time(
+            lambda: run_study(study, fmu, out, client=client, progress=False, runner=runner))
     finally:
         client.close()
         cluster.close()
         shutil.rmtree(out, ignore_errors=True)
 
 
+def _native_alone(fmu, study, binary) -> dict:
+    """The runner in one process: its rate, and per run the FMU's own time and the runner's."""
+    from .native import run_batch_native
+    runs = list(enumerate(study.runs))
+    run_batch_native(fmu.data, binary, runs[:8], study.scenario)  # warm-up
+    timings = []
+
+    def work():
+        timings.append(run_batch_native(fmu.data, binary, runs, study.scenario)["timing"])
+
+    rate = len(runs) / _median_time(work)
+    per_run = {k: statistics.median(t[k] / t["runs"] for t in timings) * 1e3
+               for k in ("in_fmi", "runner", "cpu", "total")}
+    return dict(per_run, runs_per_s=rate)
+
+
+def native_main(fmu) -> int:
+    binary = runner_data("native")
+    columns = [(dof, step) for step in NATIVE_RUNS for dof in (1, 2)]
+    results = {}
+    for dof, step in columns:
+        study = _study(fmu, dof, step, NATIVE_RUNS[step])
+        alone = _native_alone(fmu, study, binary)
+        alone["dask"] = {w: _dask_rate(fmu, study, w, "native") / w for w in (1, 2)}
+        results[(dof, step)] = alone
+    print(f"Machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the end; "
+          f"paper scenario, 4 s, native runner; {NATIVE_RUNS[1e-3]} runs at step 1e-3 s, "
+          f"{NATIVE_RUNS[1e-4]} at 1e-4 s (grid over f); medians of {REPEATS}")
+    print()
+    print("| quantity | " + " | ".join(f"dof {d}, step {s:g}" for d, s in columns) + " |")
+    print("|---|" + "---|" * len(columns))
+    rows = [
+        ("runs/s per worker, Dask, 1 worker", lambda r: f"{r['dask'][1]:.0f}"),
+        ("runs/s per worker, Dask, 2 workers", lambda r: f"{r['dask'][2]:.0f}"),
+        ("runs/s, the runner alone (one process, no Dask)", lambda r: f"{r['runs_per_s']:.0f}"),
+        ("one run: FMU's own time (doStep + outputs read) [ms]", lambda r: f"{r['in_fmi']:.3f}"),
+        ("one run in the runner (with reset, start values, metrics) [ms]",
+         lambda r: f"{r['runner']:.3f}"),
+        ("one run with the process and parsing (one batch) [ms]", lambda r: f"{r['total']:.3f}"),
+        ("one run: the runner process's CPU time [ms]", lambda r: f"{r['cpu']:.3f}"),
+        ("runs per CPU second of the runner", lambda r: f"{1e3 / r['cpu']:.0f}"),
+        ("1 worker's rate against the FMU's own (1 / its time)",
+         lambda r: f"{r['dask'][1] * r['in_fmi'] / 1e3:.0%}"),
+        ("2 workers' rate per worker against the FMU's own",
+         lambda r: f"{r['dask'][2] * r['in_fmi'] / 1e3:.0%}"),
+    ]
+    for label, cell in rows:
+        print(f"| {label} | " + " | ".join(cell(results[c]) for c in columns) + " |")
+    return 0
+
+
 def main(fmu, args) -> int:
+    if args.runner == "native":
+        return native_main(fmu)
     step = args.step
     print(f"Machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the start; "
           f"paper scenario, 4 s, communication step {step:g} s, {N_RUNS} runs (grid over f), "
-          f"best of {REPEATS}")
+          f"medians of {REPEATS}")
     print()
     print("| quantity | dof 1 | dof 2 |")
     print("|---|---|---|")

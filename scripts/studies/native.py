@@ -15,6 +15,7 @@ import atexit
 import hashlib
 import os
 import platform
+import resource
 import shutil
 import signal
 import stat
@@ -156,12 +157,16 @@ def run_batch_native(fmu_data: bytes, runner_data: bytes, runs: list[tuple[int, 
     exe = _install(runner_data)
     variables = {v.name: v for v in fmu.model_description.modelVariables}
     header = _header(fmu, scenario, f"study-{os.getpid()}")
-    rows, timing = [], {"in_fmi": 0.0, "runner": 0.0, "total": 0.0, "runs": 0}
+    rows, timing = [], {"in_fmi": 0.0, "runner": 0.0, "cpu": 0.0, "total": 0.0, "runs": 0}
     t0 = time.perf_counter()
     todo = list(runs)
     while todo:
         text = "\n".join(header + [_run_line(variables, i, v) for i, v in todo]) + "\n"
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         result = subprocess.run([exe], input=text.encode(), capture_output=True, check=False)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        # The runner's CPU time: what a worker costs with a core to itself.
+        timing["cpu"] += (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
         got = {}
         for line in result.stdout.decode("utf-8", "replace").splitlines():
             fields = line.split("\t")

@@ -209,21 +209,7 @@ impl<'a> Slot<'a> {
             if instance.get_integers(&[b.passes], &mut ints) > FMI2_WARNING {
                 return Err(fail("get_integer", k, 3));
             }
-            for (column, value) in [
-                &mut trace.p1,
-                &mut trace.p2,
-                &mut trace.v_conv,
-                &mut trace.m_m,
-                &mut trace.q1,
-                &mut trace.q2,
-                &mut trace.alpha,
-            ]
-            .into_iter()
-            .zip(reals)
-            {
-                column.push(value);
-            }
-            trace.passes.push(ints[0]);
+            trace.push(&reals, ints[0]);
             Ok(())
         };
         let looped = (|| {

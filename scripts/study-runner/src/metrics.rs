@@ -26,6 +26,18 @@ impl Trace {
         self.passes.clear();
     }
 
+    /// The outputs at the next communication point, in the order of the fields.
+    pub fn push(&mut self, reals: &[f64; 7], passes: i32) {
+        self.p1.push(reals[0]);
+        self.p2.push(reals[1]);
+        self.v_conv.push(reals[2]);
+        self.m_m.push(reals[3]);
+        self.q1.push(reals[4]);
+        self.q2.push(reals[5]);
+        self.alpha.push(reals[6]);
+        self.passes.push(passes);
+    }
+
     fn time(&self, k: usize) -> f64 {
         k as f64 * self.h
     }
