@@ -101,10 +101,7 @@ def native_main(fmu) -> int:
     print(f"Machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the end; "
           f"paper scenario, 4 s, native runner; {NATIVE_RUNS[1e-3]} runs at step 1e-3 s, "
           f"{NATIVE_RUNS[1e-4]} at 1e-4 s (grid over f); medians of {REPEATS}")
-    print()
-    print("| quantity | " + " | ".join(f"dof {d}, step {s:g}" for d, s in columns) + " |")
-    print("|---|" + "---|" * len(columns))
-    rows = [
+    _print_table([f"dof {d}, step {s:g}" for d, s in columns], [results[c] for c in columns], [
         ("runs/s per worker, Dask, 1 worker", lambda r: f"{r['dask'][1]:.0f}"),
         ("runs/s per worker, Dask, 2 workers", lambda r: f"{r['dask'][2]:.0f}"),
         ("runs/s, the runner alone (one process, no Dask)", lambda r: f"{r['runs_per_s']:.0f}"),
@@ -118,10 +115,17 @@ def native_main(fmu) -> int:
          lambda r: f"{r['dask'][1] * r['in_fmi'] / 1e3:.0%}"),
         ("2 workers' rate per worker against the FMU's own",
          lambda r: f"{r['dask'][2] * r['in_fmi'] / 1e3:.0%}"),
-    ]
-    for label, cell in rows:
-        print(f"| {label} | " + " | ".join(cell(results[c]) for c in columns) + " |")
+    ])
     return 0
+
+
+def _print_table(headers: list[str], cells: list, rows: list) -> None:
+    """A Markdown table: a row per (label, value of a cell), a column per cell."""
+    print()
+    print("| quantity | " + " | ".join(headers) + " |")
+    print("|---|" + "---|" * len(headers))
+    for label, value in rows:
+        print(f"| {label} | " + " | ".join(value(c) for c in cells) + " |")
 
 
 def main(fmu, args) -> int:
@@ -131,16 +135,13 @@ def main(fmu, args) -> int:
     print(f"Machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the start; "
           f"paper scenario, 4 s, communication step {step:g} s, {N_RUNS} runs (grid over f), "
           f"medians of {REPEATS}")
-    print()
-    print("| quantity | dof 1 | dof 2 |")
-    print("|---|---|---|")
     splits, rates = {}, {}
     for dof in (1, 2):
         study = _study(fmu, dof, step, N_RUNS)
         splits[dof] = _split(fmu, study)
         for workers in (1, 2):
             rates[(dof, workers)] = _dask_rate(fmu, study, workers)
-    rows = [
+    _print_table(["dof 1", "dof 2"], [1, 2], [
         ("runs/s, Dask, 1 worker", lambda d: f"{rates[(d, 1)]:.1f}"),
         ("runs/s, Dask, 2 workers", lambda d: f"{rates[(d, 2)]:.1f}"),
         ("runs/s, serial in-process (no Dask)", lambda d: f"{splits[d]['serial_runs_per_s']:.1f}"),
@@ -152,7 +153,5 @@ def main(fmu, args) -> int:
         ("  rest: Python loop, metrics [ms]", lambda d: f"{splits[d]['rest']:.2f}"),
         ("FMU's share (time inside FMI calls)",
          lambda d: f"{splits[d]['fmu'] / splits[d]['total']:.0%}"),
-    ]
-    for label, cell in rows:
-        print(f"| {label} | {cell(1)} | {cell(2)} |")
+    ])
     return 0

@@ -163,12 +163,19 @@ def run_batch_native(fmu_data: bytes, runner_data: bytes, runs: list[tuple[int, 
     while todo:
         text = "\n".join(header + [_run_line(variables, i, v) for i, v in todo]) + "\n"
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
-        result = subprocess.run([exe], input=text.encode(), capture_output=True, check=False)
+        # Rows go to a file, not a pipe: a reader woken by every row would take
+        # the core from the runner on a busy machine. (A runner whose worker was
+        # killed then ends its batch before it exits.)
+        with tempfile.TemporaryFile() as stdout:
+            result = subprocess.run([exe], input=text.encode(), stdout=stdout,
+                                    stderr=subprocess.PIPE, check=False)
+            stdout.seek(0)
+            output = stdout.read().decode("utf-8", "replace")
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         # The runner's CPU time: what a worker costs with a core to itself.
         timing["cpu"] += (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
         got = {}
-        for line in result.stdout.decode("utf-8", "replace").splitlines():
+        for line in output.splitlines():
             fields = line.split("\t")
             if fields[0] == "time":
                 timing["in_fmi"] += int(fields[1]) * 1e-9

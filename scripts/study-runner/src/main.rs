@@ -297,7 +297,8 @@ fn main() {
                 line
             }
         };
-        // A reader that went away (its worker died) ends the batch.
+        // Flushed per run: a row written is a row kept if a later run crashes.
+        // A reader that went away ends the batch.
         if writeln!(out, "{line}").and_then(|()| out.flush()).is_err() {
             std::process::exit(1);
         }
