@@ -12,11 +12,13 @@ from __future__ import annotations
 import atexit
 import ctypes
 import hashlib
+import itertools
 import math
 import os
 import shutil
 import tempfile
 import time
+import weakref
 from ctypes import byref, c_double, c_int, c_size_t, c_void_p
 
 import numpy as np
@@ -102,6 +104,20 @@ def passes_missing(done: int, scenario: dict) -> RunFailed:
                      f"t_max = {scenario['t_max']} s")
 
 
+def _log(env, instance, status, category, message) -> None:
+    runner = _logging_runners.get(env or 0)
+    if runner is not None:
+        runner.messages.append((int(status), message.decode("utf-8", "replace")))
+
+
+# fmpy's logger proxy keeps one logger per process (the last one given), so
+# every Runner logs through this one, which finds the Runner by the
+# component environment its instances were given.
+_LOGGER = fmi2CallbackLoggerTYPE(_log)
+_logging_runners: "weakref.WeakValueDictionary[int, Runner]" = weakref.WeakValueDictionary()
+_runner_keys = itertools.count(1)
+
+
 class Timing:
     """Seconds spent in the FMU's calls and in the whole run (profile mode splits them)."""
 
@@ -137,11 +153,11 @@ class Runner:
     # --- set-up ---------------------------------------------------------------
 
     def _make_callbacks(self):
-        def logger(env, instance, status, category, message):
-            self.messages.append((int(status), message.decode("utf-8", "replace")))
-
+        key = next(_runner_keys)
+        _logging_runners[key] = self
         cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.logger = _LOGGER
+        cb.componentEnvironment = key
         cb.allocateMemory = defaultCallbacks.allocateMemory
         cb.freeMemory = defaultCallbacks.freeMemory
         try:  # fmpy formats the variadic message through a C proxy
