@@ -8,7 +8,9 @@
 
 Writes DIR/sweep.parquet (one row per run: the inputs under their FMU
 variable names, the metrics, ok/error, the FMU's GUID and version) and heat
-maps (grid) or histograms (Monte Carlo). The code is in scripts/studies/.
+maps or line plots (grid) or histograms and bands (Monte Carlo). The runs go
+to the native runner (scripts/study-runner, built with the FMU) unless
+--runner python. The code is in scripts/studies/.
 """
 
 import sys

@@ -111,10 +111,9 @@ def native_main(fmu) -> int:
         ("one run with the process and parsing (one batch) [ms]", lambda r: f"{r['total']:.3f}"),
         ("one run: the runner process's CPU time [ms]", lambda r: f"{r['cpu']:.3f}"),
         ("runs per CPU second of the runner", lambda r: f"{1e3 / r['cpu']:.0f}"),
-        ("1 worker's rate against the FMU's own (1 / its time)",
-         lambda r: f"{r['dask'][1] * r['in_fmi'] / 1e3:.0%}"),
-        ("2 workers' rate per worker against the FMU's own",
-         lambda r: f"{r['dask'][2] * r['in_fmi'] / 1e3:.0%}"),
+        ("FMU's own share of a run in the runner", lambda r: f"{r['in_fmi'] / r['runner']:.0%}"),
+        ("1 worker's rate against the runner alone",
+         lambda r: f"{r['dask'][1] / r['runs_per_s']:.0%}"),
     ])
     return 0
 
