@@ -87,8 +87,8 @@ def test_stop_and_go_and_a_finer_step_bit_for_bit(fmu):
     (scenario_dict("paper"), ["pG_mean=1e6,4.6e6", "pG_amp=5e3,2e6"], [],
      "fmi2ExitInitializationMode returned error: fmi2ExitInitializationMode: invalid "
      "parameters: pG_mean = 1000000 must exceed"),
-    # Refused when set (the study's own checks are bypassed here).
-    (scenario_dict("paper"), ["F_N=-1,1471.5"], [], "setting F_N = -1.0 returned error"),
+    # Refused when set: a non-finite input (the study's own checks are bypassed below).
+    (scenario_dict("paper"), ["F_N=0,1471.5"], [], "setting F_N = nan returned error"),
     # Too little time for the passes.
     (scenario_dict("stop-and-go", passes=3, pause=0.5, t_max=3.0), ["f=0.1,0.7"], [],
      "stop-and-go: only"),
@@ -97,6 +97,8 @@ def test_stop_and_go_and_a_finer_step_bit_for_bit(fmu):
 ])
 def test_failing_runs_give_the_same_message(fmu, scenario, grid, fixed, words):
     study = build_study(fmu.model_description, scenario, grid=grid, fixed=fixed, dof=[1])
+    if "setting F_N" in words:
+        study.runs[0]["F_N"] = math.nan
     rows = assert_same_rows(study, fmu)
     failed = [r for r in rows if not r["ok"]]
     assert failed and all(words in r["error"] for r in failed), [r["error"] for r in rows]
