@@ -79,7 +79,17 @@ def run_libcosim(ssp: Path, case: str, outputs: list, n: int, step: float, overr
     with zipfile.ZipFile(ssp) as z:
         z.extractall(d)
     ssd = {v: k for k, v in make_ssp.variant_names(ssp).items()}[case]
-    ex = CosimExecution.from_ssp_file(str(d / ssd), step_size=round(step * 1e9))  # nanoseconds
+    # FMI Library 2.x (inside libcosim) logs an "error" while parsing: it wants
+    # a start value on the independent variable `time`, which FMI 2.0 forbids
+    # (modelon-community/fmi-library#21). Quiet while loading; a load that
+    # fails is done again with the errors shown.
+    log_output_level(CosimLogLevel.FATAL)
+    try:
+        ex = CosimExecution.from_ssp_file(str(d / ssd), step_size=round(step * 1e9))  # nanoseconds
+    except Exception:
+        log_output_level(CosimLogLevel.ERROR)
+        ex = CosimExecution.from_ssp_file(str(d / ssd), step_size=round(step * 1e9))
+    log_output_level(CosimLogLevel.ERROR)
     index = ex.slave_index_from_instance_name(make_ssp.COMPONENT)
     variables = {v.name.decode(): v for v in ex.slave_variables(index)}
     for name, value in overrides.items():
