@@ -59,6 +59,6 @@ for dof in (1, 2):
     print(f"| dof {dof} | {medians[0]:.0f} | {medians[1]:.0f} |")
 PY
 echo
-echo "Design studies, through fmpy and Dask (scripts/sweep.py --bench):"
+echo "Design studies on Dask, the native runner against the FMU's own time per run (scripts/sweep.py --bench):"
 echo
 .venv/bin/python scripts/sweep.py --bench
