@@ -17,7 +17,7 @@
 // Names of constants and functions follow the FMI headers.
 #![allow(non_upper_case_globals)]
 
-use std::ffi::{c_char, CStr, CString};
+use std::ffi::c_char;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use fmi_sys::fmi2::*;
@@ -26,8 +26,9 @@ mod co_simulation;
 mod fmi3;
 mod model_exchange;
 
-use crate::instance::{Call, CallResult, Instance, Interface, Log, Snapshot, Status};
+use crate::instance::{Call, Instance, Interface, Log, Snapshot, Status};
 use crate::variables::{GUID, LOG_CATEGORIES};
+use fmu_shell::border::{c_string, panic_message, slice, slice_mut, status_of, text, to_fmi, CallbackLogger, Silent};
 
 /// Marks live instances and states of this library, so that a stale or
 /// foreign pointer is answered with an error rather than used.
@@ -46,65 +47,6 @@ struct Component {
 struct StateBox {
     tag: u64,
     snapshot: Snapshot,
-}
-
-/// Logs through the importer's callback.
-struct CallbackLogger {
-    logger: unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...),
-    environment: fmi2ComponentEnvironment,
-    name: CString,
-}
-
-fn c_string(text: &str) -> CString {
-    CString::new(text.replace('\0', "\u{FFFD}")).expect("NUL bytes were replaced")
-}
-
-impl Log for CallbackLogger {
-    fn log(&self, status: Status, category: &str, message: &str) {
-        let category = c_string(category);
-        // The text itself is the format, '%' doubled: loggers that never
-        // read varargs (plain ctypes callbacks, some tools) still show it.
-        let format = c_string(&message.replace('%', "%%"));
-        // SAFETY: the importer gave a logger that stays valid for the
-        // instance's lifetime; all strings are NUL-terminated and outlive the
-        // call; the format has no conversion left ('%' is doubled), so the
-        // logger reads no vararg.
-        unsafe {
-            (self.logger)(self.environment, self.name.as_ptr(), to_fmi(status), category.as_ptr(), format.as_ptr())
-        }
-    }
-}
-
-/// Where messages go when the importer gave no logger: nowhere.
-pub(crate) struct Silent;
-
-impl Log for Silent {
-    fn log(&self, _status: Status, _category: &str, _message: &str) {}
-}
-
-fn to_fmi(status: Status) -> fmi2Status {
-    match status {
-        Status::Ok => fmi2Status_fmi2OK,
-        Status::Warning => fmi2Status_fmi2Warning,
-        Status::Discard => fmi2Status_fmi2Discard,
-        Status::Error => fmi2Status_fmi2Error,
-        Status::Fatal => fmi2Status_fmi2Fatal,
-    }
-}
-
-fn status_of<T>(result: CallResult<T>) -> fmi2Status {
-    match result {
-        Ok(_) => fmi2Status_fmi2OK,
-        Err(status) => to_fmi(status),
-    }
-}
-
-fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
-    payload
-        .downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| payload.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "a panic without message".into())
 }
 
 /// Runs `body` on the instance behind `c`: NULL and foreign pointers are
@@ -142,42 +84,6 @@ unsafe fn component<'a>(c: fmi2Component) -> Option<&'a mut Component> {
     }
     // SAFETY: the tag says it is a live FMI 2.0 component.
     Some(unsafe { &mut *component })
-}
-
-/// Borrows `n` elements at `pointer`; `None` if it is NULL while n > 0 or the
-/// length is impossible.
-unsafe fn slice<'a, T>(pointer: *const T, n: usize) -> Option<&'a [T]> {
-    if n == 0 {
-        return Some(&[]);
-    }
-    if pointer.is_null() || !pointer.is_aligned() || n.checked_mul(size_of::<T>())? > isize::MAX as usize {
-        return None;
-    }
-    // SAFETY: non-NULL, aligned, size within isize::MAX; the importer
-    // guarantees n valid elements that it does not change during the call.
-    Some(unsafe { std::slice::from_raw_parts(pointer, n) })
-}
-
-unsafe fn slice_mut<'a, T>(pointer: *mut T, n: usize) -> Option<&'a mut [T]> {
-    if n == 0 {
-        return Some(&mut []);
-    }
-    if pointer.is_null() || !pointer.is_aligned() || n.checked_mul(size_of::<T>())? > isize::MAX as usize {
-        return None;
-    }
-    // SAFETY: as in `slice`, and the importer hands the array to us alone
-    // for the duration of the call.
-    Some(unsafe { std::slice::from_raw_parts_mut(pointer, n) })
-}
-
-/// A NUL-terminated string from the importer, if non-NULL and UTF-8.
-unsafe fn text<'a>(pointer: fmi2String) -> Option<&'a str> {
-    if pointer.is_null() {
-        return None;
-    }
-    // SAFETY: non-NULL; the FMI contract makes it a NUL-terminated string
-    // that lives through the call.
-    unsafe { CStr::from_ptr(pointer) }.to_str().ok()
 }
 
 /// The snapshot behind an FMU state pointer, if it is one of ours.
@@ -742,6 +648,7 @@ pub unsafe extern "C" fn shellConveyorTestPanic(c: fmi2Component) -> fmi2Status 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::ffi::CString;
 
     fn instance() -> fmi2Component {
         let callbacks = fmi2CallbackFunctions {

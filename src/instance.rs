@@ -10,69 +10,22 @@
 //! saved states, logging); it checks its own state machine table first, so
 //! an FMI 3.0 instance skips the FMI 2.0 table here.
 
-mod calls;
 mod co_simulation;
 pub mod model_exchange;
 
-pub use calls::{Call, Phase};
-pub(crate) use calls::{
+pub use fmu_shell::calls::{
     Phases, ALIVE, CONTINUOUS, ERROR, EVENT, INITIALIZATION, INSTANTIATED, STEP_COMPLETE, STEP_FAILED, TERMINATED,
 };
+pub use fmu_shell::{Call, CallResult, Interface, Log, Phase, Standard, Status};
 
 use crate::hybrid::{Hybrid, States, NZ};
 use crate::model::{Dof, Inputs, Outputs, Params, Plant};
 use crate::simulation::{Event, Simulation};
 use crate::state::{self, SavedState};
+pub use crate::state::{Exchange, Snapshot};
 use crate::variables::{
     slot, start_inputs, start_params, Causality, Kind, Slot, Var, DEFAULT_TOLERANCE, LOG_CATEGORIES,
 };
-
-/// Status of a call, as FMI knows it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-pub enum Status {
-    Ok,
-    Warning,
-    Discard,
-    Error,
-    Fatal,
-}
-
-/// The FMI 2.0 interface an instance was created for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Interface {
-    CoSimulation,
-    ModelExchange,
-}
-
-impl Interface {
-    pub fn name(self) -> &'static str {
-        match self {
-            Interface::CoSimulation => "Co-Simulation",
-            Interface::ModelExchange => "Model Exchange",
-        }
-    }
-}
-
-/// The standard an instance was created through.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Standard {
-    Fmi2,
-    Fmi3,
-}
-
-impl Standard {
-    pub fn name(self) -> &'static str {
-        match self {
-            Standard::Fmi2 => "FMI 2.0",
-            Standard::Fmi3 => "FMI 3.0",
-        }
-    }
-}
-
-/// Where log messages go: the importer's callback, behind the `ffi` layer.
-pub trait Log {
-    fn log(&self, status: Status, category: &str, message: &str);
-}
 
 /// Log categories of the model description, by position.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -88,44 +41,12 @@ pub enum Category {
 /// The category that stands for all the others (FMI 3.0 §2.4.5 names it).
 const LOG_ALL: &str = "logAll";
 
-/// What a call failed with: its status and, already logged, nothing more.
-pub type CallResult<T> = Result<T, Status>;
-
 fn dof_of(value: i32) -> Option<Dof> {
     match value {
         1 => Some(Dof::One),
         2 => Some(Dof::Two),
         _ => None,
     }
-}
-
-/// A Model Exchange instance after initialization: the model with its
-/// discrete state, the time and the continuous states the importer set.
-#[derive(Clone, Copy, Debug)]
-pub struct Exchange {
-    pub hybrid: Hybrid,
-    pub t: f64,
-    pub x: States,
-}
-
-/// Everything an FMU state holds: all of the instance but its name,
-/// callbacks and logging switches.
-#[derive(Clone, Copy, Debug)]
-pub struct Snapshot {
-    pub standard: Standard,
-    pub interface: Interface,
-    pub phase: Phase,
-    pub params: Params,
-    pub dof: i32,
-    /// The inputs as last set (the valve command clamped).
-    pub inputs: Inputs,
-    pub clamp_warned: bool,
-    pub tolerance: f64,
-    pub start_time: f64,
-    pub stop_time: Option<f64>,
-    pub last_successful_time: f64,
-    pub simulation: Option<Simulation>,
-    pub exchange: Option<Exchange>,
 }
 
 /// One instance of the FMU.
@@ -219,10 +140,7 @@ impl Instance {
 
     /// The name of the function the importer called, in its standard.
     pub fn call_name(&self, call: Call) -> &'static str {
-        match self.state.standard {
-            Standard::Fmi2 => call.name(),
-            Standard::Fmi3 => crate::fmi3::name_of(call),
-        }
+        call.name_in(self.state.standard)
     }
 
     /// Logs an error, enters the Error phase and returns the status to answer.

@@ -13,7 +13,8 @@
 
 #![deny(unsafe_code)]
 
-pub mod codec;
+/// The saved-state byte format, from the shell.
+pub use fmu_shell::codec;
 #[allow(unsafe_code)]
 pub mod ffi;
 pub mod fmi3;

@@ -3,12 +3,14 @@
 //! included), and a checksum. Reading checks all of it before anything is
 //! handed back, so a bad byte string can never half-set an instance.
 
-use crate::codec::{checksum, DecodeError, Reader, Writer};
+use crate::hybrid::States;
 use crate::hybrid::{Hybrid, NX};
-use crate::instance::{Exchange, Interface, Phase, Snapshot, Standard};
 use crate::model::{Dof, Inputs, Params, Plant};
-use crate::simulation::{decode_mode, encode_mode, Simulation};
+use crate::simulation::Simulation;
+use crate::simulation::{decode_mode, encode_mode};
 use crate::variables::GUID;
+use fmu_shell::codec::{checksum, DecodeError, Reader, Writer};
+use fmu_shell::{Interface, Phase, Standard};
 
 const MAGIC: &[u8; 8] = b"ShConvSt";
 /// Raise when the layout or the meaning of a field changes; older states
@@ -19,6 +21,35 @@ const MAGIC: &[u8; 8] = b"ShConvSt";
 /// the simulation's last event time. Version 5: the rigid model's dense
 /// output as Tsitouras' polynomial in θ (Dormand–Prince's form before).
 pub const FORMAT_VERSION: u64 = 6;
+
+/// A Model Exchange instance after initialization: the model with its
+/// discrete state, the time and the continuous states the importer set.
+#[derive(Clone, Copy, Debug)]
+pub struct Exchange {
+    pub hybrid: Hybrid,
+    pub t: f64,
+    pub x: States,
+}
+
+/// Everything an FMU state holds: all of the instance but its name,
+/// callbacks and logging switches.
+#[derive(Clone, Copy, Debug)]
+pub struct Snapshot {
+    pub standard: Standard,
+    pub interface: Interface,
+    pub phase: Phase,
+    pub params: Params,
+    pub dof: i32,
+    /// The inputs as last set (the valve command clamped).
+    pub inputs: Inputs,
+    pub clamp_warned: bool,
+    pub tolerance: f64,
+    pub start_time: f64,
+    pub stop_time: Option<f64>,
+    pub last_successful_time: f64,
+    pub simulation: Option<Simulation>,
+    pub exchange: Option<Exchange>,
+}
 
 /// A snapshot on its way to or from bytes.
 #[derive(Clone, Copy, Debug)]

@@ -1,44 +1,45 @@
 //! The FMI 2.0 state machines of both interfaces as tables: which call is
 //! allowed in which phase (FMI 2.0 §3.2.3 and §4.2.4, as in the Reference
-//! FMUs). [`super::Instance::check`] answers every call against them.
+//! FMUs). An instance answers every call against them on entry.
 
-use super::Interface;
+use crate::{Interface, Standard};
 
 /// The phases of the FMI 2.0 state machines: Co-Simulation steps between
 /// StepComplete and StepFailed, Model Exchange between EventMode and
 /// ContinuousTimeMode.
+/// The numbers are fixed: saved states store them.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Phase {
-    Instantiated,
-    InitializationMode,
-    StepComplete,
-    StepFailed,
-    Terminated,
-    Error,
-    Fatal,
-    EventMode,
-    ContinuousTimeMode,
+    Instantiated = 0,
+    InitializationMode = 1,
+    StepComplete = 2,
+    StepFailed = 3,
+    Terminated = 4,
+    Error = 5,
+    Fatal = 6,
+    EventMode = 7,
+    ContinuousTimeMode = 8,
 }
 
 /// A set of phases, one bit each.
-pub(crate) type Phases = u16;
+pub type Phases = u16;
 
 impl Phase {
-    pub(crate) const fn bit(self) -> Phases {
+    pub const fn bit(self) -> Phases {
         1 << self as Phases
     }
 }
 
-pub(crate) const INSTANTIATED: Phases = Phase::Instantiated.bit();
-pub(crate) const INITIALIZATION: Phases = Phase::InitializationMode.bit();
-pub(crate) const STEP_COMPLETE: Phases = Phase::StepComplete.bit();
-pub(crate) const STEP_FAILED: Phases = Phase::StepFailed.bit();
-pub(crate) const TERMINATED: Phases = Phase::Terminated.bit();
-pub(crate) const ERROR: Phases = Phase::Error.bit();
-pub(crate) const EVENT: Phases = Phase::EventMode.bit();
-pub(crate) const CONTINUOUS: Phases = Phase::ContinuousTimeMode.bit();
+pub const INSTANTIATED: Phases = Phase::Instantiated.bit();
+pub const INITIALIZATION: Phases = Phase::InitializationMode.bit();
+pub const STEP_COMPLETE: Phases = Phase::StepComplete.bit();
+pub const STEP_FAILED: Phases = Phase::StepFailed.bit();
+pub const TERMINATED: Phases = Phase::Terminated.bit();
+pub const ERROR: Phases = Phase::Error.bit();
+pub const EVENT: Phases = Phase::EventMode.bit();
+pub const CONTINUOUS: Phases = Phase::ContinuousTimeMode.bit();
 /// Every phase but Fatal.
-pub(crate) const ALIVE: Phases =
+pub const ALIVE: Phases =
     INSTANTIATED | INITIALIZATION | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR | EVENT | CONTINUOUS;
 const READABLE: Phases = INITIALIZATION | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
 const STATUS_QUERY: Phases = STEP_COMPLETE | STEP_FAILED | TERMINATED;
@@ -129,8 +130,57 @@ impl Call {
         }
     }
 
+    /// The name of the function in the standard the importer called it through.
+    pub fn name_in(self, standard: Standard) -> &'static str {
+        match standard {
+            Standard::Fmi2 => self.name(),
+            Standard::Fmi3 => self.fmi3_name(),
+        }
+    }
+
+    /// The FMI 3.0 name (two FMI 2.0 calls are parts of one FMI 3.0 function).
+    pub fn fmi3_name(self) -> &'static str {
+        match self {
+            Call::SetDebugLogging => "fmi3SetDebugLogging",
+            Call::SetupExperiment | Call::EnterInitializationMode => "fmi3EnterInitializationMode",
+            Call::ExitInitializationMode => "fmi3ExitInitializationMode",
+            Call::Terminate => "fmi3Terminate",
+            Call::Reset => "fmi3Reset",
+            Call::GetReal => "fmi3GetFloat64",
+            Call::GetInteger => "fmi3GetInt32",
+            Call::GetBoolean => "fmi3GetBoolean",
+            Call::GetString => "fmi3GetString",
+            Call::SetReal => "fmi3SetFloat64",
+            Call::SetInteger => "fmi3SetInt32",
+            Call::SetBoolean => "fmi3SetBoolean",
+            Call::SetString => "fmi3SetString",
+            Call::GetFmuState => "fmi3GetFMUState",
+            Call::SetFmuState => "fmi3SetFMUState",
+            Call::FreeFmuState => "fmi3FreeFMUState",
+            Call::SerializedFmuStateSize => "fmi3SerializedFMUStateSize",
+            Call::SerializeFmuState => "fmi3SerializeFMUState",
+            Call::DeSerializeFmuState => "fmi3DeserializeFMUState",
+            Call::GetDirectionalDerivative => "fmi3GetDirectionalDerivative",
+            Call::SetRealInputDerivatives => "fmi3SetInputDerivatives",
+            Call::GetRealOutputDerivatives => "fmi3GetOutputDerivatives",
+            Call::DoStep => "fmi3DoStep",
+            Call::CancelStep => "fmi3CancelStep",
+            Call::GetStatus => "fmi3GetStatus",
+            Call::EnterEventMode => "fmi3EnterEventMode",
+            Call::NewDiscreteStates => "fmi3UpdateDiscreteStates",
+            Call::EnterContinuousTimeMode => "fmi3EnterContinuousTimeMode",
+            Call::CompletedIntegratorStep => "fmi3CompletedIntegratorStep",
+            Call::SetTime => "fmi3SetTime",
+            Call::SetContinuousStates => "fmi3SetContinuousStates",
+            Call::GetDerivatives => "fmi3GetContinuousStateDerivatives",
+            Call::GetEventIndicators => "fmi3GetEventIndicators",
+            Call::GetContinuousStates => "fmi3GetContinuousStates",
+            Call::GetNominalsOfContinuousStates => "fmi3GetNominalsOfContinuousStates",
+        }
+    }
+
     #[inline]
-    pub(super) fn allowed_in(self, interface: Interface) -> Phases {
+    pub fn allowed_in(self, interface: Interface) -> Phases {
         match (self.allowed_in_both(), interface) {
             (Some(phases), _) => phases,
             (None, Interface::CoSimulation) => self.allowed_in_co_simulation(),
@@ -141,7 +191,7 @@ impl Call {
     /// Calls whose phases are the same in every table (both interfaces, both
     /// standards).
     #[inline]
-    pub(crate) fn allowed_in_both(self) -> Option<Phases> {
+    pub fn allowed_in_both(self) -> Option<Phases> {
         Some(match self {
             Call::SetDebugLogging | Call::Reset => ALIVE,
             Call::SetupExperiment | Call::EnterInitializationMode => INSTANTIATED,
@@ -214,7 +264,7 @@ impl Call {
     }
 
     /// Calls that belong to one interface only.
-    pub(super) fn belongs_to(self, interface: Interface) -> bool {
+    pub fn belongs_to(self, interface: Interface) -> bool {
         self.allowed_in(interface) != 0 || self == Call::CancelStep
     }
 }

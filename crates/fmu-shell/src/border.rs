@@ -1,0 +1,124 @@
+//! The parts of the C border of FMI 2.0 that know no model: the importer's
+//! logger, status conversion, the panic message, and the checked borrowing
+//! of the importer's arrays and strings. The model crates' export modules
+//! use these; this is the shell's only module with `unsafe`.
+#![allow(unsafe_code)]
+// Names of constants follow the FMI headers.
+#![allow(non_upper_case_globals)]
+
+use std::ffi::{CStr, CString};
+
+use fmi_sys::fmi2::*;
+
+use crate::{CallResult, Log, Status};
+
+/// Logs through the importer's callback.
+#[derive(Debug)]
+pub struct CallbackLogger {
+    pub logger: unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...),
+    pub environment: fmi2ComponentEnvironment,
+    pub name: CString,
+}
+
+pub fn c_string(text: &str) -> CString {
+    CString::new(text.replace('\0', "\u{FFFD}")).expect("NUL bytes were replaced")
+}
+
+impl Log for CallbackLogger {
+    fn log(&self, status: Status, category: &str, message: &str) {
+        let category = c_string(category);
+        // The text itself is the format, '%' doubled: loggers that never
+        // read varargs (plain ctypes callbacks, some tools) still show it.
+        let format = c_string(&message.replace('%', "%%"));
+        // SAFETY: the importer gave a logger that stays valid for the
+        // instance's lifetime; all strings are NUL-terminated and outlive the
+        // call; the format has no conversion left ('%' is doubled), so the
+        // logger reads no vararg.
+        unsafe {
+            (self.logger)(self.environment, self.name.as_ptr(), to_fmi(status), category.as_ptr(), format.as_ptr())
+        }
+    }
+}
+
+/// Where messages go when the importer gave no logger: nowhere.
+#[derive(Debug)]
+pub struct Silent;
+
+impl Log for Silent {
+    fn log(&self, _status: Status, _category: &str, _message: &str) {}
+}
+
+pub fn to_fmi(status: Status) -> fmi2Status {
+    match status {
+        Status::Ok => fmi2Status_fmi2OK,
+        Status::Warning => fmi2Status_fmi2Warning,
+        Status::Discard => fmi2Status_fmi2Discard,
+        Status::Error => fmi2Status_fmi2Error,
+        Status::Fatal => fmi2Status_fmi2Fatal,
+    }
+}
+
+pub fn status_of<T>(result: CallResult<T>) -> fmi2Status {
+    match result {
+        Ok(_) => fmi2Status_fmi2OK,
+        Err(status) => to_fmi(status),
+    }
+}
+
+pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic without message".into())
+}
+
+/// Borrows `n` elements at `pointer`; `None` if it is NULL while n > 0 or the
+/// length is impossible.
+///
+/// # Safety
+///
+/// A non-NULL `pointer` points to `n` valid elements that nobody changes
+/// during the borrow.
+pub unsafe fn slice<'a, T>(pointer: *const T, n: usize) -> Option<&'a [T]> {
+    if n == 0 {
+        return Some(&[]);
+    }
+    if pointer.is_null() || !pointer.is_aligned() || n.checked_mul(size_of::<T>())? > isize::MAX as usize {
+        return None;
+    }
+    // SAFETY: non-NULL, aligned, size within isize::MAX; the importer
+    // guarantees n valid elements that it does not change during the call.
+    Some(unsafe { std::slice::from_raw_parts(pointer, n) })
+}
+
+/// As [`slice`], mutable.
+///
+/// # Safety
+///
+/// As [`slice`], and the elements are ours alone during the borrow.
+pub unsafe fn slice_mut<'a, T>(pointer: *mut T, n: usize) -> Option<&'a mut [T]> {
+    if n == 0 {
+        return Some(&mut []);
+    }
+    if pointer.is_null() || !pointer.is_aligned() || n.checked_mul(size_of::<T>())? > isize::MAX as usize {
+        return None;
+    }
+    // SAFETY: as in `slice`, and the importer hands the array to us alone
+    // for the duration of the call.
+    Some(unsafe { std::slice::from_raw_parts_mut(pointer, n) })
+}
+
+/// A NUL-terminated string from the importer, if non-NULL and UTF-8.
+///
+/// # Safety
+///
+/// A non-NULL `pointer` is a NUL-terminated string that lives through the borrow.
+pub unsafe fn text<'a>(pointer: fmi2String) -> Option<&'a str> {
+    if pointer.is_null() {
+        return None;
+    }
+    // SAFETY: non-NULL; the FMI contract makes it a NUL-terminated string
+    // that lives through the call.
+    unsafe { CStr::from_ptr(pointer) }.to_str().ok()
+}
