@@ -5,7 +5,9 @@
 # aarch64 (scripts/build_cross.sh), and packs dist/ShellConveyor.fmu (FMI 2.0:
 # binaries/linux64 and binaries/win64) and dist/ShellConveyor-fmi3.fmu
 # (FMI 3.0: x86_64-linux, x86_64-windows, aarch64-linux; with the model
-# description build.rs generates from the same declaration). Every binary is
+# description build.rs generates from the same declaration), and
+# dist/ValveController.fmu (FMI 2.0 Co-Simulation, the loading program on the
+# same FMI shell; Linux x86-64, from target/release). Every binary is
 # also kept in dist/binaries/<FMI 3.0 platform>/. Also builds the native runner
 # of design studies, target/release/study-runner (scripts/sweep.py).
 set -euo pipefail
@@ -39,3 +41,7 @@ for line in sys.stdin:
         print(m["out_dir"] + "/fmi3/modelDescription.xml")')
 cargo run --release --locked -q -p fmu-package -- --description "$fmi3_description" \
   modelDescription dist/ShellConveyor-fmi3.fmu "${binaries[@]}"
+# The loading program's controller, on the same shell (crates/valve-controller).
+cargo build --release --locked -p valve_controller
+cargo run --release --locked -q -p fmu-package -- crates/valve-controller/modelDescription dist/ValveController.fmu \
+  x86_64-linux=target/release/libvalve_controller.so

@@ -16,7 +16,7 @@ pub mod model_exchange;
 pub use fmu_shell::calls::{
     Phases, ALIVE, CONTINUOUS, ERROR, EVENT, INITIALIZATION, INSTANTIATED, STEP_COMPLETE, STEP_FAILED, TERMINATED,
 };
-pub use fmu_shell::{Call, CallResult, Interface, Log, Phase, Standard, Status};
+pub use fmu_shell::{Call, CallResult, Interface, Log, Logger, Phase, Standard, Status};
 
 use crate::hybrid::{Hybrid, States, NZ};
 use crate::model::{Dof, Inputs, Outputs, Params, Plant};
@@ -38,9 +38,6 @@ pub enum Category {
     Fatal = 5,
 }
 
-/// The category that stands for all the others (FMI 3.0 §2.4.5 names it).
-const LOG_ALL: &str = "logAll";
-
 fn dof_of(value: i32) -> Option<Dof> {
     match value {
         1 => Some(Dof::One),
@@ -52,9 +49,7 @@ fn dof_of(value: i32) -> Option<Dof> {
 /// One instance of the FMU.
 pub struct Instance {
     name: String,
-    log: Box<dyn Log>,
-    logging_on: bool,
-    categories: [bool; LOG_CATEGORIES.len()],
+    logger: Logger,
     state: Snapshot,
     /// Outputs at the current time, computed by the first getter after a
     /// change (importers read Reals, Integers and Booleans separately).
@@ -115,9 +110,7 @@ impl Instance {
     ) -> Instance {
         Instance {
             name: name.to_owned(),
-            log,
-            logging_on,
-            categories: [true; LOG_CATEGORIES.len()],
+            logger: Logger::new(log, logging_on, &LOG_CATEGORIES),
             state: fresh_state(standard, interface),
             cached_outputs: None,
             normal_force_warned: false,
@@ -128,14 +121,11 @@ impl Instance {
     /// and warnings are always logged: an importer must learn why a call
     /// failed.
     pub fn log(&self, status: Status, category: Category, message: &str) {
-        let always = matches!(status, Status::Warning | Status::Discard | Status::Error | Status::Fatal);
-        if always || (self.logging_on && self.categories[category as usize]) {
-            self.log.log(status, LOG_CATEGORIES[category as usize], message);
-        }
+        self.logger.log(status, category as usize, message);
     }
 
     fn category_on(&self, category: Category) -> bool {
-        self.logging_on && self.categories[category as usize]
+        self.logger.enabled(category as usize)
     }
 
     /// The name of the function the importer called, in its standard.
@@ -220,39 +210,8 @@ impl Instance {
 
     pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> CallResult<Status> {
         self.check(Call::SetDebugLogging)?;
-        let mut chosen = [false; LOG_CATEGORIES.len()];
-        let mut status = Status::Ok;
-        for name in categories {
-            if *name == LOG_ALL {
-                chosen = [true; LOG_CATEGORIES.len()];
-            } else if let Some(i) = LOG_CATEGORIES.iter().position(|c| c == name) {
-                chosen[i] = true;
-            } else {
-                // A tool may send its own standard list: ignore what is not ours.
-                status = Status::Warning;
-                let message = format!(
-                    "{}: unknown log category {name:?} is ignored; the categories are {LOG_CATEGORIES:?}",
-                    self.call_name(Call::SetDebugLogging)
-                );
-                self.log(Status::Warning, Category::Warning, &message);
-            }
-        }
-        // FMI 2.0 §2.1.5: on with no categories is everything; on with
-        // categories is exactly those; off with categories turns those off.
-        match (on, categories.is_empty()) {
-            (true, true) => self.categories = [true; LOG_CATEGORIES.len()],
-            (true, false) => self.categories = chosen,
-            (false, true) => {}
-            (false, false) => {
-                for (flag, chosen) in self.categories.iter_mut().zip(chosen) {
-                    if chosen {
-                        *flag = false;
-                    }
-                }
-            }
-        }
-        self.logging_on = on || (!categories.is_empty() && self.logging_on);
-        Ok(status)
+        let function = self.call_name(Call::SetDebugLogging);
+        Ok(self.logger.set_debug_logging(on, categories, function, Category::Warning as usize))
     }
 
     pub fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> CallResult<()> {

@@ -5,12 +5,24 @@
 //! the byte codec of saved states. Nothing here knows a model.
 
 pub mod border;
+#[cfg(feature = "build")]
+pub mod build;
 pub mod calls;
+pub mod co_simulation;
 pub mod codec;
+pub mod fmi2;
 pub mod fmi3_calls;
+pub mod logging;
+pub mod model;
+pub mod variables;
 
 pub use calls::{Call, Phase, Phases};
+pub use co_simulation::CoSimulation;
 pub use fmi3_calls::Function;
+/// The FMI headers' types, for the exports a model crate emits.
+pub use fmi_sys;
+pub use logging::Logger;
+pub use model::Model;
 
 /// Status of a call, as FMI knows it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]

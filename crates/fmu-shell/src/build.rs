@@ -1,0 +1,102 @@
+//! For a model crate's build script (feature `build`): reads the model
+//! description, the one declaration of the model's variables, checks it
+//! (value references 0..n in order, a type and a unit for every Real, the
+//! shell's log categories first, the crate's version) and writes the
+//! variable table with one constant per value reference.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use quick_xml::events::{BytesStart, Event};
+use quick_xml::{Reader, XmlVersion};
+
+use crate::model::SHELL_CATEGORIES;
+
+fn attributes(element: &BytesStart) -> BTreeMap<String, String> {
+    element
+        .attributes()
+        .map(|attribute| {
+            let attribute = attribute.expect("malformed attribute");
+            let key = attribute.key.as_ref().to_string();
+            let value =
+                attribute.normalized_value(XmlVersion::Explicit1_0).expect("malformed attribute value").into_owned();
+            (key, value)
+        })
+        .collect()
+}
+
+fn pascal(text: &str) -> String {
+    let mut c = text.chars();
+    c.next().map(|first| first.to_uppercase().chain(c).collect()).unwrap_or_default()
+}
+
+/// The Rust source of the variable table of the model description `text`;
+/// panics with the reason on any inconsistency. `version` is the crate's.
+pub fn generate(text: &str, version: &str) -> String {
+    let mut reader = Reader::from_str(text);
+    let mut out = String::new();
+    let mut rows = Vec::new();
+    let mut consts = Vec::new();
+    let mut categories = Vec::new();
+    let mut current: Option<BTreeMap<String, String>> = None;
+    let (mut guid, mut identifier) = (String::new(), String::new());
+    loop {
+        let event = reader.read_event().expect("malformed XML");
+        let element = match &event {
+            Event::Start(e) | Event::Empty(e) => e,
+            Event::Eof => break,
+            _ => continue,
+        };
+        let attrs = attributes(element);
+        let attr = |key: &str| attrs.get(key).cloned();
+        match element.name().as_ref() {
+            "fmiModelDescription" => {
+                assert_eq!(attr("fmiVersion").as_deref(), Some("2.0"), "fmiVersion must be 2.0");
+                guid = attr("guid").expect("guid missing");
+                let declared = attr("version").unwrap_or_default();
+                assert_eq!(declared, version, "the model description's version is not the crate's");
+            }
+            "CoSimulation" => identifier = attr("modelIdentifier").expect("modelIdentifier missing"),
+            "Category" => categories.push(attr("name").expect("Category without name")),
+            "ScalarVariable" => current = Some(attrs.clone()),
+            kind @ ("Real" | "Integer" | "Boolean") => {
+                let Some(var) = current.take() else { continue };
+                let kind = kind.to_string();
+                let name = var["name"].clone();
+                let vr: u32 = var["valueReference"].parse().expect("valueReference must be an unsigned integer");
+                assert_eq!(vr as usize, rows.len(), "{name}: value references must be 0, 1, 2... in order");
+                let causality = var.get("causality").map_or("local", String::as_str);
+                let variability = var.get("variability").map_or("continuous", String::as_str);
+                let unit = attr("unit").unwrap_or_default();
+                assert!(kind != "Real" || !unit.is_empty(), "{name}: a Real needs a unit");
+                assert!(var.contains_key("description"), "{name}: a description is missing");
+                let causality = match causality {
+                    "calculatedParameter" => "CalculatedParameter".to_string(),
+                    other => pascal(other),
+                };
+                rows.push(format!(
+                    "    Variable {{ name: {name:?}, vr: {vr}, kind: Kind::{kind}, causality: Causality::{causality}, \
+                     variability: Variability::{}, unit: {unit:?} }},",
+                    pascal(variability)
+                ));
+                let constant: String =
+                    name.chars().map(|c| if c.is_alphanumeric() { c.to_ascii_uppercase() } else { '_' }).collect();
+                consts.push(format!("    pub const {constant}: u32 = {vr};"));
+            }
+            _ => {}
+        }
+    }
+    assert!(
+        categories.len() >= SHELL_CATEGORIES.len() && categories[..SHELL_CATEGORIES.len()] == SHELL_CATEGORIES,
+        "the log categories must start with {SHELL_CATEGORIES:?}"
+    );
+    writeln!(out, "/// The modelIdentifier of the model description.").unwrap();
+    writeln!(out, "pub const MODEL_IDENTIFIER: &str = {identifier:?};").unwrap();
+    writeln!(out, "pub const GUID: &str = {guid:?};").unwrap();
+    writeln!(out, "pub const LOG_CATEGORIES: &[&str] = &{categories:?};").unwrap();
+    writeln!(out, "/// Every variable, indexed by its value reference.").unwrap();
+    writeln!(out, "pub const VARIABLES: &[Variable] = &[\n{}\n];", rows.join("\n")).unwrap();
+    writeln!(out, "/// The value reference of each variable, by name.").unwrap();
+    writeln!(out, "pub mod vr {{\n{}\n}}", consts.join("\n")).unwrap();
+    out
+}
