@@ -9,8 +9,9 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 use std::{env, fs, path::PathBuf};
 
-use quick_xml::events::{BytesStart, Event};
-use quick_xml::{Reader, XmlVersion};
+use fmu_shell::build::attributes;
+use quick_xml::events::Event;
+use quick_xml::Reader;
 
 const SOURCE: &str = "modelDescription/modelDescription.xml";
 
@@ -61,19 +62,6 @@ struct Description {
     version: String,
     /// author, copyright and license, in this order, as FMI 2.0 and 3.0 name them.
     release: [(&'static str, String); 3],
-}
-
-fn attributes(element: &BytesStart) -> BTreeMap<String, String> {
-    element
-        .attributes()
-        .map(|attribute| {
-            let attribute = attribute.expect("malformed attribute");
-            let key = attribute.key.as_ref().to_string();
-            let value =
-                attribute.normalized_value(XmlVersion::Explicit1_0).expect("malformed attribute value").into_owned();
-            (key, value)
-        })
-        .collect()
 }
 
 fn parse(text: &str) -> Description {

@@ -59,20 +59,6 @@ fn phase_code(phase: Phase) -> i64 {
     phase as i64
 }
 
-fn phase_of(code: i64) -> Result<Phase, DecodeError> {
-    Ok(match code {
-        0 => Phase::Instantiated,
-        1 => Phase::InitializationMode,
-        2 => Phase::StepComplete,
-        3 => Phase::StepFailed,
-        4 => Phase::Terminated,
-        5 => Phase::Error,
-        7 => Phase::EventMode,
-        8 => Phase::ContinuousTimeMode,
-        _ => return Err(format!("unknown instance phase {code}")),
-    })
-}
-
 fn encode_params(w: &mut Writer, p: &Params) {
     w.f64s(&[
         p.v_g,
@@ -235,7 +221,7 @@ pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
         1 => Interface::ModelExchange,
         code => return Err(format!("unknown interface {code}")),
     };
-    let phase = phase_of(r.i64()?)?;
+    let phase = Phase::saved(r.i64()?)?;
     let dof = i32::try_from(r.i64()?).map_err(|_| "dof out of range".to_string())?;
     let params = decode_params(&mut r)?;
     let inputs = Inputs {

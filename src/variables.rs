@@ -5,33 +5,8 @@
 use crate::hybrid;
 use crate::model::{Inputs, Outputs, Params};
 
-/// FMI base type of a variable.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Kind {
-    Real,
-    Integer,
-    Boolean,
-}
-
-/// FMI causality, as far as this FMU uses it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Causality {
-    Parameter,
-    CalculatedParameter,
-    Input,
-    Output,
-    Local,
-    Independent,
-}
-
-/// FMI variability, as far as this FMU uses it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Variability {
-    Fixed,
-    Tunable,
-    Discrete,
-    Continuous,
-}
+/// The description types, shared with every model of the shell.
+pub use fmu_shell::variables::{Causality, Kind, Variability};
 
 /// What the model description says of one variable.
 #[derive(Clone, Copy, Debug)]

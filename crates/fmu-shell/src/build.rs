@@ -12,7 +12,8 @@ use quick_xml::{Reader, XmlVersion};
 
 use crate::model::SHELL_CATEGORIES;
 
-fn attributes(element: &BytesStart) -> BTreeMap<String, String> {
+/// The attributes of an element, by name, normalized as XML 1.0 says.
+pub fn attributes(element: &BytesStart) -> BTreeMap<String, String> {
     element
         .attributes()
         .map(|attribute| {

@@ -25,6 +25,22 @@ pub enum Phase {
 pub type Phases = u16;
 
 impl Phase {
+    /// The phase a saved state stored as `code`: any but Fatal (a state is
+    /// never saved from it).
+    pub fn saved(code: i64) -> Result<Phase, String> {
+        Ok(match code {
+            0 => Phase::Instantiated,
+            1 => Phase::InitializationMode,
+            2 => Phase::StepComplete,
+            3 => Phase::StepFailed,
+            4 => Phase::Terminated,
+            5 => Phase::Error,
+            7 => Phase::EventMode,
+            8 => Phase::ContinuousTimeMode,
+            _ => return Err(format!("unknown instance phase {code}")),
+        })
+    }
+
     pub const fn bit(self) -> Phases {
         1 << self as Phases
     }

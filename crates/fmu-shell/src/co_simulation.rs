@@ -329,18 +329,6 @@ impl<M: Model> CoSimulation<M> {
     }
 }
 
-fn phase_of(code: i64) -> Result<Phase, DecodeError> {
-    Ok(match code {
-        0 => Phase::Instantiated,
-        1 => Phase::InitializationMode,
-        2 => Phase::StepComplete,
-        3 => Phase::StepFailed,
-        4 => Phase::Terminated,
-        5 => Phase::Error,
-        _ => return Err(format!("instance phase {code} is not one a state is saved in")),
-    })
-}
-
 /// The envelope: magic, both versions, the GUID, the shell's fields, the
 /// model's body, a checksum of all before it.
 pub fn encode<M: Model>(saved: &Saved<M>) -> Vec<u8> {
@@ -381,7 +369,10 @@ pub fn decode<M: Model>(bytes: &[u8]) -> Result<Saved<M>, DecodeError> {
     if guid != M::GUID.as_bytes() {
         return Err(format!("saved by the model of GUID {:?}", String::from_utf8_lossy(guid)));
     }
-    let phase = phase_of(r.i64()?)?;
+    let phase = Phase::saved(r.i64()?)?;
+    if matches!(phase, Phase::EventMode | Phase::ContinuousTimeMode) {
+        return Err(format!("the phase {phase:?} is not one of Co-Simulation"));
+    }
     let start_time = r.finite("startTime")?;
     let time = r.finite("the time")?;
     let has_stop = r.bool()?;
