@@ -20,11 +20,14 @@ bash scripts/setup.sh
 echo "== cargo fmt, clippy"
 cargo fmt --all --check
 cargo clippy --all-targets --locked -q -- -D warnings
+cargo clippy -p fmu-shell -p valve_controller --all-targets --locked -q -- -D warnings
 
 echo "== Rust tests (model, solver, C API)"
 # The C-API tests load the cdylib, which cargo test does not rebuild.
 cargo build --release --locked -p shell_conveyor
 cargo test --release --locked
+# The FMI shell against a mock model, and the controller on it.
+cargo test --release --locked -p fmu-shell -p valve_controller
 
 echo "== C API under valgrind (one lifecycle per model, saved states, leaks; Model Exchange bad calls; FMI 3.0 early return)"
 test_binary() {

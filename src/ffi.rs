@@ -28,7 +28,9 @@ mod model_exchange;
 
 use crate::instance::{Call, Instance, Interface, Log, Snapshot, Status};
 use crate::variables::{GUID, LOG_CATEGORIES};
-use fmu_shell::border::{c_string, panic_message, slice, slice_mut, status_of, text, to_fmi, CallbackLogger, Silent};
+use fmu_shell::border::{
+    c_string, panic_message, slice, slice_mut, status_of, tagged, text, to_fmi, CallbackLogger, Silent,
+};
 
 /// Marks live instances and states of this library, so that a stale or
 /// foreign pointer is answered with an error rather than used.
@@ -70,33 +72,18 @@ unsafe fn with_instance(c: fmi2Component, name: &str, body: impl FnOnce(&mut Ins
 
 /// The instance behind a component pointer, if it is one of ours.
 unsafe fn component<'a>(c: fmi2Component) -> Option<&'a mut Component> {
-    let component = c.cast::<Component>();
-    if component.is_null() || !component.is_aligned() {
-        return None;
-    }
-    // SAFETY: non-NULL and aligned; by the FMI contract it came from
-    // fmi2Instantiate (a leaked Box<Component>) and is used by one thread at
-    // a time. The tag is read on its own first, so freed or foreign blocks we
-    // can detect (an FMI 3.0 instance too) are refused before any reference.
-    let tag = unsafe { component.cast::<u64>().read() };
-    if tag != INSTANCE_TAG {
-        return None;
-    }
-    // SAFETY: the tag says it is a live FMI 2.0 component.
-    Some(unsafe { &mut *component })
+    // SAFETY: `tagged` checks NULL, alignment and the tag before any
+    // reference; by the FMI contract `c` came from fmi2Instantiate (a leaked
+    // Box<Component>, tag first) and is used by one thread at a time.
+    unsafe { tagged(c, INSTANCE_TAG) }
 }
 
 /// The snapshot behind an FMU state pointer, if it is one of ours.
 unsafe fn snapshot<'a>(state: fmi2FMUstate) -> Option<&'a mut StateBox> {
-    let state = state.cast::<StateBox>();
-    if state.is_null() || !state.is_aligned() {
-        return None;
-    }
-    // SAFETY: non-NULL and aligned; by the FMI contract it came from
-    // fmi2GetFMUstate or fmi2DeSerializeFMUstate (a leaked Box<StateBox>)
-    // and has not been freed; the tag refuses what we can detect.
-    let state = unsafe { &mut *state };
-    (state.tag == STATE_TAG).then_some(state)
+    // SAFETY: as in `component`: the tag is read before any reference; a
+    // state came from fmi2GetFMUstate or fmi2DeSerializeFMUstate (a leaked
+    // Box<StateBox>, tag first) and has not been freed.
+    unsafe { tagged(state, STATE_TAG) }
 }
 
 fn null_argument(instance: &mut Instance, call: Call, argument: &str, n: usize) -> fmi2Status {

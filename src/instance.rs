@@ -14,7 +14,8 @@ mod co_simulation;
 pub mod model_exchange;
 
 pub use fmu_shell::calls::{
-    Phases, ALIVE, CONTINUOUS, ERROR, EVENT, INITIALIZATION, INSTANTIATED, STEP_COMPLETE, STEP_FAILED, TERMINATED,
+    Phases, ALIVE, CONTINUOUS, ERROR, EVENT, FATAL_STATE, INITIALIZATION, INSTANTIATED, STEP_COMPLETE, STEP_FAILED,
+    TERMINATED,
 };
 pub use fmu_shell::{Call, CallResult, Interface, Log, Logger, Phase, Standard, Status};
 
@@ -195,17 +196,13 @@ impl Instance {
     #[cold]
     #[inline(never)]
     fn refuse(&mut self, call: Call) -> Status {
-        let interface = self.state.interface;
-        let phase = self.state.phase;
-        if !call.belongs_to(interface) {
-            let message = format!("not a function of {}; this instance was instantiated for it", interface.name());
-            return self.fail(call, &message);
+        match call.refusal(self.state.interface, self.state.phase) {
+            Some(reason) => self.fail(call, &reason),
+            None => {
+                self.log(Status::Error, Category::Error, &format!("{}: {FATAL_STATE}", call.name()));
+                Status::Error
+            }
         }
-        if phase == Phase::Fatal {
-            self.log(Status::Error, Category::Error, &format!("{}: the instance is in the Fatal state", call.name()));
-            return Status::Error;
-        }
-        self.fail(call, &format!("illegal call sequence: not allowed in the {phase:?} state"))
     }
 
     pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> CallResult<Status> {

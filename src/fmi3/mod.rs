@@ -83,7 +83,7 @@ impl Fmi3Instance {
             self.core.log(
                 Status::Error,
                 crate::instance::Category::Error,
-                &format!("{name}: the instance is in the Fatal state"),
+                &format!("{name}: {}", fmu_shell::calls::FATAL_STATE),
             );
             return Status::Error;
         }

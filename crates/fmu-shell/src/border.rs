@@ -122,3 +122,27 @@ pub unsafe fn text<'a>(pointer: fmi2String) -> Option<&'a str> {
     // that lives through the call.
     unsafe { CStr::from_ptr(pointer) }.to_str().ok()
 }
+
+/// The tagged block behind `pointer` (an instance or an FMU state), if it
+/// is one of ours: NULL, misaligned and foreign pointers give `None`, and the
+/// tag is read through the raw pointer before any reference is formed.
+///
+/// # Safety
+///
+/// A non-NULL, aligned `pointer` points to at least 8 readable bytes; if they
+/// hold `tag`, it is a live `T` (a `repr(C)` struct whose first field is the
+/// tag) that nobody else uses during the borrow.
+pub unsafe fn tagged<'a, T>(pointer: *mut std::ffi::c_void, tag: u64) -> Option<&'a mut T> {
+    let pointer = pointer.cast::<T>();
+    if pointer.is_null() || !pointer.is_aligned() {
+        return None;
+    }
+    // SAFETY: non-NULL and aligned; by the FMI contract it came from this
+    // library (a leaked Box whose first field is the tag) or the importer
+    // passed another block of at least 8 bytes. Only the tag is read here.
+    if unsafe { pointer.cast::<u64>().read() } != tag {
+        return None;
+    }
+    // SAFETY: the tag says it is a live block of type T.
+    Some(unsafe { &mut *pointer })
+}

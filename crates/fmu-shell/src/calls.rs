@@ -21,6 +21,9 @@ pub enum Phase {
     ContinuousTimeMode = 8,
 }
 
+/// What a call in the Fatal state is told.
+pub const FATAL_STATE: &str = "the instance is in the Fatal state";
+
 /// A set of phases, one bit each.
 pub type Phases = u16;
 
@@ -277,6 +280,16 @@ impl Call {
             | Call::GetNominalsOfContinuousStates => 0,
             _ => unreachable!("{self:?} is in the common table"),
         }
+    }
+
+    /// Why the call is refused in `phase` of `interface`; `None` in the
+    /// Fatal state, where the refusal is only logged ([`FATAL_STATE`]) and the
+    /// state stays.
+    pub fn refusal(self, interface: Interface, phase: Phase) -> Option<String> {
+        if !self.belongs_to(interface) {
+            return Some(format!("not a function of {}; this instance was instantiated for it", interface.name()));
+        }
+        (phase != Phase::Fatal).then(|| format!("illegal call sequence: not allowed in the {phase:?} state"))
     }
 
     /// Calls that belong to one interface only.

@@ -3,6 +3,7 @@
 //! references, types and settability checked against the model's variable
 //! table, logging, and saved states in the shell's envelope.
 
+use crate::calls::FATAL_STATE;
 use crate::codec::{checksum, DecodeError, Reader, Writer};
 use crate::model::{Category, Model};
 use crate::variables::{lookup, Kind, Variable};
@@ -100,15 +101,13 @@ impl<M: Model> CoSimulation<M> {
     #[cold]
     #[inline(never)]
     fn refuse(&mut self, call: Call) -> Status {
-        let phase = self.state.phase;
-        if !call.belongs_to(Interface::CoSimulation) {
-            return self.fail(call.name(), "not a function of Co-Simulation; this FMU has no other interface");
+        match call.refusal(Interface::CoSimulation, self.state.phase) {
+            Some(reason) => self.fail(call.name(), &reason),
+            None => {
+                self.log(Status::Error, Category::Error, &format!("{}: {FATAL_STATE}", call.name()));
+                Status::Error
+            }
         }
-        if phase == Phase::Fatal {
-            self.log(Status::Error, Category::Error, &format!("{}: the instance is in the Fatal state", call.name()));
-            return Status::Error;
-        }
-        self.fail(call.name(), &format!("illegal call sequence: not allowed in the {phase:?} state"))
     }
 
     /// A function this FMU does not provide (see its capability flags).
@@ -383,4 +382,169 @@ pub fn decode<M: Model>(bytes: &[u8]) -> Result<Saved<M>, DecodeError> {
         return Err("bytes follow the state".into());
     }
     Ok(Saved { phase, start_time, stop_time, time, model })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::SHELL_CATEGORIES;
+    use crate::variables::{Causality, Variability};
+    use std::cell::RefCell;
+    use std::rc::Rc;
+
+    /// dx/dt = k·u, stepped exactly (u is held over a step).
+    #[derive(Clone, Debug, PartialEq)]
+    struct Integrator {
+        k: f64,
+        u: f64,
+        x: f64,
+    }
+
+    const fn var(name: &'static str, vr: u32, causality: Causality, variability: Variability) -> Variable {
+        Variable { name, vr, kind: Kind::Real, causality, variability, unit: "1" }
+    }
+
+    impl Model for Integrator {
+        const MODEL_IDENTIFIER: &'static str = "Integrator";
+        const GUID: &'static str = "{mock}";
+        const VARIABLES: &'static [Variable] = &[
+            var("x", 0, Causality::Output, Variability::Continuous),
+            var("u", 1, Causality::Input, Variability::Continuous),
+            var("k", 2, Causality::Parameter, Variability::Fixed),
+        ];
+        const LOG_CATEGORIES: &'static [&'static str] = &SHELL_CATEGORIES;
+        const STATE_FORMAT: u64 = 7;
+        fn new() -> Self {
+            Integrator { k: 1.0, u: 0.0, x: 0.0 }
+        }
+        fn get_real(&self, vr: u32) -> f64 {
+            [self.x, self.u, self.k][vr as usize]
+        }
+        fn get_integer(&self, _: u32) -> i32 {
+            unreachable!()
+        }
+        fn get_boolean(&self, _: u32) -> bool {
+            unreachable!()
+        }
+        fn set_real(&mut self, vr: u32, value: f64) -> Result<(), String> {
+            if !value.is_finite() {
+                return Err(format!("{value} is not finite"));
+            }
+            *[&mut self.x, &mut self.u, &mut self.k][vr as usize] = value;
+            Ok(())
+        }
+        fn set_integer(&mut self, _: u32, _: i32) -> Result<(), String> {
+            unreachable!()
+        }
+        fn set_boolean(&mut self, _: u32, _: bool) -> Result<(), String> {
+            unreachable!()
+        }
+        fn initialize(&mut self, _: f64) -> Result<(), String> {
+            if self.k < 0.0 {
+                return Err(format!("k = {} must be >= 0", self.k));
+            }
+            Ok(())
+        }
+        fn step(&mut self, _: f64, h: f64, _: Option<crate::model::EventSink>) -> Result<(), String> {
+            self.x += self.k * self.u * h;
+            Ok(())
+        }
+        fn encode(&self, w: &mut Writer) {
+            w.f64s(&[self.k, self.u, self.x]);
+        }
+        fn decode(r: &mut Reader) -> Result<Self, DecodeError> {
+            Ok(Integrator { k: r.finite("k")?, u: r.finite("u")?, x: r.finite("x")? })
+        }
+    }
+
+    struct Lines(Rc<RefCell<Vec<String>>>);
+    impl Log for Lines {
+        fn log(&self, _: Status, _: &str, message: &str) {
+            self.0.borrow_mut().push(message.to_owned());
+        }
+    }
+
+    fn instance() -> (CoSimulation<Integrator>, Rc<RefCell<Vec<String>>>) {
+        let lines = Rc::new(RefCell::new(Vec::new()));
+        (CoSimulation::new("mock", Box::new(Lines(lines.clone())), false), lines)
+    }
+
+    fn running(k: f64) -> CoSimulation<Integrator> {
+        let (mut i, _) = instance();
+        i.setup_experiment(0.0, None).unwrap();
+        i.set_real(&[2], &[k]).unwrap();
+        i.enter_initialization_mode().unwrap();
+        i.exit_initialization_mode().unwrap();
+        i
+    }
+
+    #[test]
+    fn steps_integrate_the_input() {
+        let mut i = running(2.0);
+        i.set_real(&[1], &[0.5]).unwrap();
+        for n in 0..4 {
+            i.do_step(f64::from(n) * 0.25, 0.25).unwrap();
+        }
+        let mut x = [0.0];
+        i.get_real(&[0], &mut x).unwrap();
+        // x = k·u·t exactly in binary fractions.
+        assert_eq!(x[0], 2.0 * 0.5 * 1.0);
+    }
+
+    #[test]
+    fn bad_calls_fail_with_a_reason_and_enter_the_error_state() {
+        type Case = (&'static str, fn(&mut CoSimulation<Integrator>) -> CallResult<()>);
+        let cases: [Case; 6] = [
+            ("illegal call sequence", |i| i.do_step(0.0, 0.1)),
+            ("unknown value reference 9", |i| i.get_real(&[9], &mut [0.0]).and(Err(Status::Ok))),
+            ("only parameters and inputs", |i| i.set_real(&[0], &[1.0])),
+            ("not finite", |i| i.set_real(&[1], &[f64::NAN])),
+            ("not Integer", |i| i.get_integer(&[1], &mut [0])),
+            ("k = -1 must be >= 0", |i| {
+                i.set_real(&[2], &[-1.0])?;
+                i.enter_initialization_mode()?;
+                i.exit_initialization_mode()
+            }),
+        ];
+        for (words, call) in cases {
+            let (mut i, lines) = instance();
+            if words.starts_with("unknown") || words == "not Integer" {
+                i.enter_initialization_mode().unwrap();
+            }
+            assert_eq!(call(&mut i), Err(Status::Error), "{words}");
+            assert!(lines.borrow().last().is_some_and(|l| l.contains(words)), "{words}: {:?}", lines.borrow());
+            assert_eq!(i.phase(), Phase::Error);
+            assert_eq!(i.set_real(&[1], &[1.0]), Err(Status::Error));
+        }
+        let mut i = running(1.0);
+        assert_eq!(i.set_real(&[2], &[3.0]), Err(Status::Error), "a fixed parameter after initialization");
+        let mut i = running(1.0);
+        assert_eq!(i.do_step(0.5, 0.1), Err(Status::Error), "a step from another time");
+    }
+
+    #[test]
+    fn saved_states_round_trip_and_bad_bytes_are_refused() {
+        let mut i = running(3.0);
+        i.set_real(&[1], &[1.0]).unwrap();
+        i.do_step(0.0, 0.5).unwrap();
+        let saved = i.get_state().unwrap();
+        let bytes = i.serialize(Call::SerializeFmuState, &saved).unwrap();
+        i.do_step(0.5, 0.5).unwrap();
+        let ahead = i.model().clone();
+        let restored = i.deserialize(&bytes).unwrap();
+        assert_eq!(restored.model, saved.model);
+        i.set_state(&restored).unwrap();
+        i.do_step(0.5, 0.5).unwrap();
+        assert_eq!(*i.model(), ahead);
+        // Any flipped byte, a truncation, trailing bytes: refused, never half-read.
+        for n in 0..bytes.len() {
+            let mut bad = bytes.clone();
+            bad[n] ^= 0x20;
+            assert!(decode::<Integrator>(&bad).is_err(), "byte {n}");
+        }
+        assert!(decode::<Integrator>(&bytes[..bytes.len() - 1]).is_err());
+        let mut longer = bytes.clone();
+        longer.insert(bytes.len() - 8, 0);
+        assert!(decode::<Integrator>(&longer).is_err());
+    }
 }

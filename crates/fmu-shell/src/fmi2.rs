@@ -20,7 +20,9 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use fmi_sys::fmi2::*;
 
-use crate::border::{c_string, panic_message, slice, slice_mut, status_of, text, to_fmi, CallbackLogger, Silent};
+use crate::border::{
+    c_string, panic_message, slice, slice_mut, status_of, tagged, text, to_fmi, CallbackLogger, Silent,
+};
 use crate::co_simulation::{CoSimulation, Saved, StatusKind};
 use crate::model::{Category, Model};
 use crate::{Call, Log, Status};
@@ -40,22 +42,6 @@ struct Component<M> {
 struct StateBox<M> {
     tag: u64,
     saved: Saved<M>,
-}
-
-/// The tagged block behind `pointer`, if it is one of ours.
-unsafe fn tagged<'a, T>(pointer: *mut std::ffi::c_void, tag: u64) -> Option<&'a mut T> {
-    let pointer = pointer.cast::<T>();
-    if pointer.is_null() || !pointer.is_aligned() {
-        return None;
-    }
-    // SAFETY: non-NULL and aligned; by the FMI contract it came from this
-    // library (a leaked Box whose first field is the tag) and is not freed.
-    // The tag is read on its own first, before any reference is formed.
-    if unsafe { pointer.cast::<u64>().read() } != tag {
-        return None;
-    }
-    // SAFETY: the tag says it is a live block of type T.
-    Some(unsafe { &mut *pointer })
 }
 
 /// Runs `body` on the instance behind `c`; a panic becomes `fmi2Fatal`.
