@@ -19,7 +19,8 @@ from pathlib import Path
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                        fmi2CallbackLoggerTYPE, fmi2StepFinishedTYPE)
 from fmpy.validation import validate_fmu
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -40,7 +41,14 @@ class Slave:
         self.log = []
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        self.fmu.instantiate(loggingOn=False)
+        # An own logger: the lines are the test's, whatever fmpy's default callbacks do.
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = fmi2CallbackLoggerTYPE(
+            lambda env, instance, status, category, message: self.log.append(message.decode().replace("%%", "%")))
+        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(0)
+        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(0)
+        self.callbacks.stepFinished = fmi2StepFinishedTYPE(0)
+        self.fmu.instantiate(loggingOn=False, callbacks=self.callbacks)
 
     def get(self, name):
         v = self.vr[name]
@@ -150,7 +158,7 @@ def test_bed_selection_takes_the_shortest_way(fmu_path, controller_path):
         ("junk_state", ["not a state of this FMU"]),
     ],
 )
-def test_bad_call_raises_and_logs(controller_path, capfd, case, words):
+def test_bad_call_raises_and_logs(controller_path, case, words):
     """Each bad call is answered with fmi2Error (fmpy raises) and a log line saying why."""
     s = Slave(controller_path, case)
     s.fmu.setupExperiment(startTime=0.0)
@@ -182,8 +190,7 @@ def test_bad_call_raises_and_logs(controller_path, capfd, case, words):
             else:
                 s.fmu.doStep(0.0, -H)
     assert "error" in str(error.value).lower()
-    out = capfd.readouterr().out
-    assert all(word in out for word in words), out
+    assert s.log and all(word in s.log[-1] for word in words), s.log
     # The instance is in the Error state now: a step is refused too.
     with pytest.raises(FMICallException):
         s.fmu.doStep(0.0, H)
