@@ -29,7 +29,7 @@ mod model_exchange;
 use crate::instance::{Call, Instance, Interface, Log, Snapshot, Status};
 use crate::variables::{GUID, LOG_CATEGORIES};
 use fmu_shell::border::{
-    c_string, panic_message, slice, slice_mut, status_of, tagged, text, to_fmi, CallbackLogger, Silent,
+    c_string, slice, slice_mut, status_of, tagged, text, to_fmi, with_handle, CallbackLogger, Handle, Silent,
 };
 
 /// Marks live instances and states of this library, so that a stale or
@@ -51,23 +51,19 @@ struct StateBox {
     snapshot: Snapshot,
 }
 
+impl Handle for Component {
+    const TAG: u64 = INSTANCE_TAG;
+    fn fatal(&mut self, function: &str, message: &str) {
+        self.instance.fatal(function, message);
+    }
+}
+
 /// Runs `body` on the instance behind `c`: NULL and foreign pointers are
 /// refused, a panic becomes `fmi2Fatal`.
 unsafe fn with_instance(c: fmi2Component, name: &str, body: impl FnOnce(&mut Instance) -> fmi2Status) -> fmi2Status {
-    // SAFETY: `component` checks NULL, alignment and the tag itself.
-    let Some(component) = (unsafe { component(c) }) else {
-        return fmi2Status_fmi2Error;
-    };
-    let instance = &mut component.instance;
-    match catch_unwind(AssertUnwindSafe(|| body(instance))) {
-        Ok(status) => status,
-        Err(payload) => {
-            let message = panic_message(payload.as_ref());
-            // Logging itself must not unwind out of here either.
-            let _ = catch_unwind(AssertUnwindSafe(|| component.instance.fatal(name, &message)));
-            fmi2Status_fmi2Fatal
-        }
-    }
+    let answers = [fmi2Status_fmi2Error, fmi2Status_fmi2Fatal];
+    // SAFETY: `with_handle` checks NULL, alignment and the tag before any reference.
+    unsafe { with_handle::<Component, _>(c, name, answers, |component| body(&mut component.instance)) }
 }
 
 /// The instance behind a component pointer, if it is one of ours.

@@ -9,7 +9,9 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use fmi_sys::fmi3::*;
 
-use super::{c_string, panic_message, slice, slice_mut, snapshot, store_snapshot, text, Silent, StateBox};
+use fmu_shell::border::{with_handle, Handle};
+
+use super::{c_string, slice, slice_mut, snapshot, store_snapshot, text, Silent, StateBox};
 use crate::fmi3::{Fmi3Instance, Function};
 use crate::instance::{Call, CallResult, Interface, Log, Status};
 use crate::variables::{GUID, LOG_CATEGORIES};
@@ -77,22 +79,19 @@ unsafe fn component<'a>(c: fmi3Instance) -> Option<&'a mut Component> {
     Some(unsafe { &mut *component })
 }
 
+impl Handle for Component {
+    const TAG: u64 = INSTANCE_TAG;
+    fn fatal(&mut self, function: &str, message: &str) {
+        self.instance.unchecked().fatal(function, message);
+    }
+}
+
 /// Runs `body` on the instance behind `c`: NULL and foreign pointers are
 /// refused, a panic becomes `fmi3Fatal`.
 unsafe fn with_instance(c: fmi3Instance, name: &str, body: impl FnOnce(&mut Fmi3Instance) -> fmi3Status) -> fmi3Status {
-    // SAFETY: `component` checks NULL, alignment and the tag itself.
-    let Some(component) = (unsafe { component(c) }) else {
-        return fmi3Status_fmi3Error;
-    };
-    let instance = &mut component.instance;
-    match catch_unwind(AssertUnwindSafe(|| body(instance))) {
-        Ok(status) => status,
-        Err(payload) => {
-            let message = panic_message(payload.as_ref());
-            let _ = catch_unwind(AssertUnwindSafe(|| component.instance.unchecked().fatal(name, &message)));
-            fmi3Status_fmi3Fatal
-        }
-    }
+    let answers = [fmi3Status_fmi3Error, fmi3Status_fmi3Fatal];
+    // SAFETY: `with_handle` checks NULL, alignment and the tag before any reference.
+    unsafe { with_handle::<Component, _>(c, name, answers, |component| body(&mut component.instance)) }
 }
 
 fn null_argument(instance: &mut Fmi3Instance, name: &str, argument: &str, n: usize) -> fmi3Status {

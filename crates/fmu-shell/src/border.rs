@@ -6,7 +6,8 @@
 // Names of constants follow the FMI headers.
 #![allow(non_upper_case_globals)]
 
-use std::ffi::{CStr, CString};
+use std::ffi::{c_void, CStr, CString};
+use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use fmi_sys::fmi2::*;
 
@@ -132,7 +133,7 @@ pub unsafe fn text<'a>(pointer: fmi2String) -> Option<&'a str> {
 /// A non-NULL, aligned `pointer` points to at least 8 readable bytes; if they
 /// hold `tag`, it is a live `T` (a `repr(C)` struct whose first field is the
 /// tag) that nobody else uses during the borrow.
-pub unsafe fn tagged<'a, T>(pointer: *mut std::ffi::c_void, tag: u64) -> Option<&'a mut T> {
+pub unsafe fn tagged<'a, T>(pointer: *mut c_void, tag: u64) -> Option<&'a mut T> {
     let pointer = pointer.cast::<T>();
     if pointer.is_null() || !pointer.is_aligned() {
         return None;
@@ -145,4 +146,41 @@ pub unsafe fn tagged<'a, T>(pointer: *mut std::ffi::c_void, tag: u64) -> Option<
     }
     // SAFETY: the tag says it is a live block of type T.
     Some(unsafe { &mut *pointer })
+}
+
+/// A block the C border hands out as a pointer (an instance): a `repr(C)`
+/// struct whose first field is its tag.
+pub trait Handle {
+    const TAG: u64;
+    /// A panic of `function` was caught inside: record it (the instance is
+    /// then Fatal) and log it.
+    fn fatal(&mut self, function: &str, message: &str);
+}
+
+/// Runs `body` on the handle behind `pointer` under `catch_unwind`: NULL,
+/// misaligned and foreign pointers answer `refused`; a panic is recorded
+/// with [`Handle::fatal`] and answers `panicked`. It never unwinds.
+///
+/// # Safety
+///
+/// As [`tagged`].
+pub unsafe fn with_handle<H: Handle, R>(
+    pointer: *mut c_void,
+    function: &str,
+    [refused, panicked]: [R; 2],
+    body: impl FnOnce(&mut H) -> R,
+) -> R {
+    // SAFETY: the caller keeps `tagged`'s contract.
+    let Some(handle) = (unsafe { tagged::<H>(pointer, H::TAG) }) else {
+        return refused;
+    };
+    match catch_unwind(AssertUnwindSafe(|| body(&mut *handle))) {
+        Ok(result) => result,
+        Err(payload) => {
+            let message = panic_message(payload.as_ref());
+            // Logging itself must not unwind out of here either.
+            let _ = catch_unwind(AssertUnwindSafe(|| handle.fatal(function, &message)));
+            panicked
+        }
+    }
 }

@@ -16,12 +16,12 @@
 #![allow(non_upper_case_globals)]
 
 use std::ffi::c_char;
-use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::panic::catch_unwind;
 
 use fmi_sys::fmi2::*;
 
 use crate::border::{
-    c_string, panic_message, slice, slice_mut, status_of, tagged, text, to_fmi, CallbackLogger, Silent,
+    c_string, slice, slice_mut, status_of, tagged, text, to_fmi, with_handle, CallbackLogger, Handle, Silent,
 };
 use crate::co_simulation::{CoSimulation, Saved, StatusKind};
 use crate::model::{Category, Model};
@@ -44,24 +44,22 @@ struct StateBox<M> {
     saved: Saved<M>,
 }
 
+impl<M: Model> Handle for Component<M> {
+    const TAG: u64 = INSTANCE_TAG;
+    fn fatal(&mut self, function: &str, message: &str) {
+        self.instance.fatal(function, message);
+    }
+}
+
 /// Runs `body` on the instance behind `c`; a panic becomes `fmi2Fatal`.
 unsafe fn with<M: Model>(
     c: fmi2Component,
     call: Call,
     body: impl FnOnce(&mut CoSimulation<M>) -> fmi2Status,
 ) -> fmi2Status {
-    // SAFETY: `tagged` checks NULL, alignment and the tag.
-    let Some(component) = (unsafe { tagged::<Component<M>>(c, INSTANCE_TAG) }) else {
-        return fmi2Status_fmi2Error;
-    };
-    match catch_unwind(AssertUnwindSafe(|| body(&mut component.instance))) {
-        Ok(status) => status,
-        Err(payload) => {
-            let message = panic_message(payload.as_ref());
-            let _ = catch_unwind(AssertUnwindSafe(|| component.instance.fatal(call.name(), &message)));
-            fmi2Status_fmi2Fatal
-        }
-    }
+    let answers = [fmi2Status_fmi2Error, fmi2Status_fmi2Fatal];
+    // SAFETY: `with_handle` checks NULL, alignment and the tag before any reference.
+    unsafe { with_handle::<Component<M>, _>(c, call.name(), answers, |component| body(&mut component.instance)) }
 }
 
 fn null_argument<M: Model>(instance: &mut CoSimulation<M>, call: Call, argument: &str, n: usize) -> fmi2Status {
