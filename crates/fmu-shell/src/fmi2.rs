@@ -310,6 +310,13 @@ pub unsafe fn get_status<M: Model, T: Copy>(
     }
 }
 
+/// `fmi2GetStringStatus`: the only kind it could give is the pending
+/// status, and no step is ever pending.
+pub unsafe fn string_status<M: Model>(c: fmi2Component) -> fmi2Status {
+    // SAFETY: `with` checks the component; the value is never written.
+    unsafe { with::<M>(c, Call::GetStatus, |i| status_of(i.status(StatusKind::PendingStatus))) }
+}
+
 /// Stores a saved state in the importer's slot, reusing the box there.
 unsafe fn store<M: Model>(slot: &mut fmi2FMUstate, saved: Saved<M>) {
     // SAFETY: a non-NULL content must be a state this library returned
@@ -748,11 +755,11 @@ macro_rules! export_fmi2_co_simulation {
         #[no_mangle]
         pub unsafe extern "C" fn fmi2GetStringStatus(
             c: fmi2Component,
-            kind: fmi2StatusKind,
+            _kind: fmi2StatusKind,
             _value: *mut fmi2String,
         ) -> fmi2Status {
             // SAFETY: the shell checks the component.
-            unsafe { shell::get_status::<$model, u8>(c, kind, ::std::ptr::null_mut(), |_, _| 0) }
+            unsafe { shell::string_status::<$model>(c) }
         }
     };
 }
