@@ -17,7 +17,7 @@
 // Names of constants and functions follow the FMI headers.
 #![allow(non_upper_case_globals)]
 
-use std::ffi::{c_char, CStr, CString};
+use std::ffi::c_char;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use fmi_sys::fmi2::*;
@@ -26,8 +26,11 @@ mod co_simulation;
 mod fmi3;
 mod model_exchange;
 
-use crate::instance::{Call, CallResult, Instance, Interface, Log, Snapshot, Status};
+use crate::instance::{Call, Instance, Interface, Log, Snapshot, Status};
 use crate::variables::{GUID, LOG_CATEGORIES};
+use fmu_shell::border::{
+    c_string, slice, slice_mut, status_of, tagged, text, to_fmi, with_handle, CallbackLogger, Handle, Silent,
+};
 
 /// Marks live instances and states of this library, so that a stale or
 /// foreign pointer is answered with an error rather than used.
@@ -48,149 +51,35 @@ struct StateBox {
     snapshot: Snapshot,
 }
 
-/// Logs through the importer's callback.
-struct CallbackLogger {
-    logger: unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...),
-    environment: fmi2ComponentEnvironment,
-    name: CString,
-}
-
-fn c_string(text: &str) -> CString {
-    CString::new(text.replace('\0', "\u{FFFD}")).expect("NUL bytes were replaced")
-}
-
-impl Log for CallbackLogger {
-    fn log(&self, status: Status, category: &str, message: &str) {
-        let category = c_string(category);
-        // The text itself is the format, '%' doubled: loggers that never
-        // read varargs (plain ctypes callbacks, some tools) still show it.
-        let format = c_string(&message.replace('%', "%%"));
-        // SAFETY: the importer gave a logger that stays valid for the
-        // instance's lifetime; all strings are NUL-terminated and outlive the
-        // call; the format has no conversion left ('%' is doubled), so the
-        // logger reads no vararg.
-        unsafe {
-            (self.logger)(self.environment, self.name.as_ptr(), to_fmi(status), category.as_ptr(), format.as_ptr())
-        }
+impl Handle for Component {
+    const TAG: u64 = INSTANCE_TAG;
+    fn fatal(&mut self, function: &str, message: &str) {
+        self.instance.fatal(function, message);
     }
-}
-
-/// Where messages go when the importer gave no logger: nowhere.
-pub(crate) struct Silent;
-
-impl Log for Silent {
-    fn log(&self, _status: Status, _category: &str, _message: &str) {}
-}
-
-fn to_fmi(status: Status) -> fmi2Status {
-    match status {
-        Status::Ok => fmi2Status_fmi2OK,
-        Status::Warning => fmi2Status_fmi2Warning,
-        Status::Discard => fmi2Status_fmi2Discard,
-        Status::Error => fmi2Status_fmi2Error,
-        Status::Fatal => fmi2Status_fmi2Fatal,
-    }
-}
-
-fn status_of<T>(result: CallResult<T>) -> fmi2Status {
-    match result {
-        Ok(_) => fmi2Status_fmi2OK,
-        Err(status) => to_fmi(status),
-    }
-}
-
-fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
-    payload
-        .downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| payload.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "a panic without message".into())
 }
 
 /// Runs `body` on the instance behind `c`: NULL and foreign pointers are
 /// refused, a panic becomes `fmi2Fatal`.
 unsafe fn with_instance(c: fmi2Component, name: &str, body: impl FnOnce(&mut Instance) -> fmi2Status) -> fmi2Status {
-    // SAFETY: `component` checks NULL, alignment and the tag itself.
-    let Some(component) = (unsafe { component(c) }) else {
-        return fmi2Status_fmi2Error;
-    };
-    let instance = &mut component.instance;
-    match catch_unwind(AssertUnwindSafe(|| body(instance))) {
-        Ok(status) => status,
-        Err(payload) => {
-            let message = panic_message(payload.as_ref());
-            // Logging itself must not unwind out of here either.
-            let _ = catch_unwind(AssertUnwindSafe(|| component.instance.fatal(name, &message)));
-            fmi2Status_fmi2Fatal
-        }
-    }
+    let answers = [fmi2Status_fmi2Error, fmi2Status_fmi2Fatal];
+    // SAFETY: `with_handle` checks NULL, alignment and the tag before any reference.
+    unsafe { with_handle::<Component, _>(c, name, answers, |component| body(&mut component.instance)) }
 }
 
 /// The instance behind a component pointer, if it is one of ours.
 unsafe fn component<'a>(c: fmi2Component) -> Option<&'a mut Component> {
-    let component = c.cast::<Component>();
-    if component.is_null() || !component.is_aligned() {
-        return None;
-    }
-    // SAFETY: non-NULL and aligned; by the FMI contract it came from
-    // fmi2Instantiate (a leaked Box<Component>) and is used by one thread at
-    // a time. The tag is read on its own first, so freed or foreign blocks we
-    // can detect (an FMI 3.0 instance too) are refused before any reference.
-    let tag = unsafe { component.cast::<u64>().read() };
-    if tag != INSTANCE_TAG {
-        return None;
-    }
-    // SAFETY: the tag says it is a live FMI 2.0 component.
-    Some(unsafe { &mut *component })
-}
-
-/// Borrows `n` elements at `pointer`; `None` if it is NULL while n > 0 or the
-/// length is impossible.
-unsafe fn slice<'a, T>(pointer: *const T, n: usize) -> Option<&'a [T]> {
-    if n == 0 {
-        return Some(&[]);
-    }
-    if pointer.is_null() || !pointer.is_aligned() || n.checked_mul(size_of::<T>())? > isize::MAX as usize {
-        return None;
-    }
-    // SAFETY: non-NULL, aligned, size within isize::MAX; the importer
-    // guarantees n valid elements that it does not change during the call.
-    Some(unsafe { std::slice::from_raw_parts(pointer, n) })
-}
-
-unsafe fn slice_mut<'a, T>(pointer: *mut T, n: usize) -> Option<&'a mut [T]> {
-    if n == 0 {
-        return Some(&mut []);
-    }
-    if pointer.is_null() || !pointer.is_aligned() || n.checked_mul(size_of::<T>())? > isize::MAX as usize {
-        return None;
-    }
-    // SAFETY: as in `slice`, and the importer hands the array to us alone
-    // for the duration of the call.
-    Some(unsafe { std::slice::from_raw_parts_mut(pointer, n) })
-}
-
-/// A NUL-terminated string from the importer, if non-NULL and UTF-8.
-unsafe fn text<'a>(pointer: fmi2String) -> Option<&'a str> {
-    if pointer.is_null() {
-        return None;
-    }
-    // SAFETY: non-NULL; the FMI contract makes it a NUL-terminated string
-    // that lives through the call.
-    unsafe { CStr::from_ptr(pointer) }.to_str().ok()
+    // SAFETY: `tagged` checks NULL, alignment and the tag before any
+    // reference; by the FMI contract `c` came from fmi2Instantiate (a leaked
+    // Box<Component>, tag first) and is used by one thread at a time.
+    unsafe { tagged(c, INSTANCE_TAG) }
 }
 
 /// The snapshot behind an FMU state pointer, if it is one of ours.
 unsafe fn snapshot<'a>(state: fmi2FMUstate) -> Option<&'a mut StateBox> {
-    let state = state.cast::<StateBox>();
-    if state.is_null() || !state.is_aligned() {
-        return None;
-    }
-    // SAFETY: non-NULL and aligned; by the FMI contract it came from
-    // fmi2GetFMUstate or fmi2DeSerializeFMUstate (a leaked Box<StateBox>)
-    // and has not been freed; the tag refuses what we can detect.
-    let state = unsafe { &mut *state };
-    (state.tag == STATE_TAG).then_some(state)
+    // SAFETY: as in `component`: the tag is read before any reference; a
+    // state came from fmi2GetFMUstate or fmi2DeSerializeFMUstate (a leaked
+    // Box<StateBox>, tag first) and has not been freed.
+    unsafe { tagged(state, STATE_TAG) }
 }
 
 fn null_argument(instance: &mut Instance, call: Call, argument: &str, n: usize) -> fmi2Status {
@@ -742,6 +631,7 @@ pub unsafe extern "C" fn shellConveyorTestPanic(c: fmi2Component) -> fmi2Status 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::ffi::CString;
 
     fn instance() -> fmi2Component {
         let callbacks = fmi2CallbackFunctions {

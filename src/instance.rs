@@ -10,69 +10,23 @@
 //! saved states, logging); it checks its own state machine table first, so
 //! an FMI 3.0 instance skips the FMI 2.0 table here.
 
-mod calls;
 mod co_simulation;
 pub mod model_exchange;
 
-pub use calls::{Call, Phase};
-pub(crate) use calls::{
-    Phases, ALIVE, CONTINUOUS, ERROR, EVENT, INITIALIZATION, INSTANTIATED, STEP_COMPLETE, STEP_FAILED, TERMINATED,
+pub use fmu_shell::calls::{
+    Phases, ALIVE, CONTINUOUS, ERROR, EVENT, FATAL_STATE, INITIALIZATION, INSTANTIATED, STEP_COMPLETE, STEP_FAILED,
+    TERMINATED,
 };
+pub use fmu_shell::{Call, CallResult, Interface, Log, Logger, Phase, Standard, Status};
 
 use crate::hybrid::{Hybrid, States, NZ};
 use crate::model::{Dof, Inputs, Outputs, Params, Plant};
 use crate::simulation::{Event, Simulation};
 use crate::state::{self, SavedState};
+pub use crate::state::{Exchange, Snapshot};
 use crate::variables::{
     slot, start_inputs, start_params, Causality, Kind, Slot, Var, DEFAULT_TOLERANCE, LOG_CATEGORIES,
 };
-
-/// Status of a call, as FMI knows it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-pub enum Status {
-    Ok,
-    Warning,
-    Discard,
-    Error,
-    Fatal,
-}
-
-/// The FMI 2.0 interface an instance was created for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Interface {
-    CoSimulation,
-    ModelExchange,
-}
-
-impl Interface {
-    pub fn name(self) -> &'static str {
-        match self {
-            Interface::CoSimulation => "Co-Simulation",
-            Interface::ModelExchange => "Model Exchange",
-        }
-    }
-}
-
-/// The standard an instance was created through.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Standard {
-    Fmi2,
-    Fmi3,
-}
-
-impl Standard {
-    pub fn name(self) -> &'static str {
-        match self {
-            Standard::Fmi2 => "FMI 2.0",
-            Standard::Fmi3 => "FMI 3.0",
-        }
-    }
-}
-
-/// Where log messages go: the importer's callback, behind the `ffi` layer.
-pub trait Log {
-    fn log(&self, status: Status, category: &str, message: &str);
-}
 
 /// Log categories of the model description, by position.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -85,12 +39,6 @@ pub enum Category {
     Fatal = 5,
 }
 
-/// The category that stands for all the others (FMI 3.0 §2.4.5 names it).
-const LOG_ALL: &str = "logAll";
-
-/// What a call failed with: its status and, already logged, nothing more.
-pub type CallResult<T> = Result<T, Status>;
-
 fn dof_of(value: i32) -> Option<Dof> {
     match value {
         1 => Some(Dof::One),
@@ -99,41 +47,10 @@ fn dof_of(value: i32) -> Option<Dof> {
     }
 }
 
-/// A Model Exchange instance after initialization: the model with its
-/// discrete state, the time and the continuous states the importer set.
-#[derive(Clone, Copy, Debug)]
-pub struct Exchange {
-    pub hybrid: Hybrid,
-    pub t: f64,
-    pub x: States,
-}
-
-/// Everything an FMU state holds: all of the instance but its name,
-/// callbacks and logging switches.
-#[derive(Clone, Copy, Debug)]
-pub struct Snapshot {
-    pub standard: Standard,
-    pub interface: Interface,
-    pub phase: Phase,
-    pub params: Params,
-    pub dof: i32,
-    /// The inputs as last set (the valve command clamped).
-    pub inputs: Inputs,
-    pub clamp_warned: bool,
-    pub tolerance: f64,
-    pub start_time: f64,
-    pub stop_time: Option<f64>,
-    pub last_successful_time: f64,
-    pub simulation: Option<Simulation>,
-    pub exchange: Option<Exchange>,
-}
-
 /// One instance of the FMU.
 pub struct Instance {
     name: String,
-    log: Box<dyn Log>,
-    logging_on: bool,
-    categories: [bool; LOG_CATEGORIES.len()],
+    logger: Logger,
     state: Snapshot,
     /// Outputs at the current time, computed by the first getter after a
     /// change (importers read Reals, Integers and Booleans separately).
@@ -194,9 +111,7 @@ impl Instance {
     ) -> Instance {
         Instance {
             name: name.to_owned(),
-            log,
-            logging_on,
-            categories: [true; LOG_CATEGORIES.len()],
+            logger: Logger::new(log, logging_on, &LOG_CATEGORIES),
             state: fresh_state(standard, interface),
             cached_outputs: None,
             normal_force_warned: false,
@@ -207,22 +122,16 @@ impl Instance {
     /// and warnings are always logged: an importer must learn why a call
     /// failed.
     pub fn log(&self, status: Status, category: Category, message: &str) {
-        let always = matches!(status, Status::Warning | Status::Discard | Status::Error | Status::Fatal);
-        if always || (self.logging_on && self.categories[category as usize]) {
-            self.log.log(status, LOG_CATEGORIES[category as usize], message);
-        }
+        self.logger.log(status, category as usize, message);
     }
 
     fn category_on(&self, category: Category) -> bool {
-        self.logging_on && self.categories[category as usize]
+        self.logger.enabled(category as usize)
     }
 
     /// The name of the function the importer called, in its standard.
     pub fn call_name(&self, call: Call) -> &'static str {
-        match self.state.standard {
-            Standard::Fmi2 => call.name(),
-            Standard::Fmi3 => crate::fmi3::name_of(call),
-        }
+        call.name_in(self.state.standard)
     }
 
     /// Logs an error, enters the Error phase and returns the status to answer.
@@ -287,54 +196,19 @@ impl Instance {
     #[cold]
     #[inline(never)]
     fn refuse(&mut self, call: Call) -> Status {
-        let interface = self.state.interface;
-        let phase = self.state.phase;
-        if !call.belongs_to(interface) {
-            let message = format!("not a function of {}; this instance was instantiated for it", interface.name());
-            return self.fail(call, &message);
+        match call.refusal(self.state.interface, self.state.phase) {
+            Some(reason) => self.fail(call, &reason),
+            None => {
+                self.log(Status::Error, Category::Error, &format!("{}: {FATAL_STATE}", call.name()));
+                Status::Error
+            }
         }
-        if phase == Phase::Fatal {
-            self.log(Status::Error, Category::Error, &format!("{}: the instance is in the Fatal state", call.name()));
-            return Status::Error;
-        }
-        self.fail(call, &format!("illegal call sequence: not allowed in the {phase:?} state"))
     }
 
     pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> CallResult<Status> {
         self.check(Call::SetDebugLogging)?;
-        let mut chosen = [false; LOG_CATEGORIES.len()];
-        let mut status = Status::Ok;
-        for name in categories {
-            if *name == LOG_ALL {
-                chosen = [true; LOG_CATEGORIES.len()];
-            } else if let Some(i) = LOG_CATEGORIES.iter().position(|c| c == name) {
-                chosen[i] = true;
-            } else {
-                // A tool may send its own standard list: ignore what is not ours.
-                status = Status::Warning;
-                let message = format!(
-                    "{}: unknown log category {name:?} is ignored; the categories are {LOG_CATEGORIES:?}",
-                    self.call_name(Call::SetDebugLogging)
-                );
-                self.log(Status::Warning, Category::Warning, &message);
-            }
-        }
-        // FMI 2.0 §2.1.5: on with no categories is everything; on with
-        // categories is exactly those; off with categories turns those off.
-        match (on, categories.is_empty()) {
-            (true, true) => self.categories = [true; LOG_CATEGORIES.len()],
-            (true, false) => self.categories = chosen,
-            (false, true) => {}
-            (false, false) => {
-                for (flag, chosen) in self.categories.iter_mut().zip(chosen) {
-                    if chosen {
-                        *flag = false;
-                    }
-                }
-            }
-        }
-        self.logging_on = on || (!categories.is_empty() && self.logging_on);
-        Ok(status)
+        let function = self.call_name(Call::SetDebugLogging);
+        Ok(self.logger.set_debug_logging(on, categories, function, Category::Warning as usize))
     }
 
     pub fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> CallResult<()> {

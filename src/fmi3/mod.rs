@@ -8,134 +8,10 @@
 
 use crate::hybrid::{NX, NZ};
 use crate::instance::model_exchange::EventInfo;
-use crate::instance::{Call, CallResult, Instance, Interface, Log, Phase, Phases, Snapshot, Standard, Status};
-
-// Step Mode is the instance's StepComplete phase; after a discarded step
-// (STEP_FAILED) only reading, saved states and terminating are allowed.
-use crate::instance::{
-    ALIVE, CONTINUOUS, ERROR, EVENT, INITIALIZATION, INSTANTIATED, STEP_COMPLETE as STEP, STEP_FAILED, TERMINATED,
-};
-
-/// An FMI 3.0 function: one the standards share (named by the instance's
-/// [`Call`]) or one only FMI 3.0 has.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Function {
-    Shared(Call),
-    EnterStepMode,
-    GetNumberOfContinuousStates,
-    GetNumberOfEventIndicators,
-}
-
-/// The FMI 3.0 name of a shared call, for the instance's log messages.
-pub fn name_of(call: Call) -> &'static str {
-    match call {
-        Call::SetDebugLogging => "fmi3SetDebugLogging",
-        Call::SetupExperiment | Call::EnterInitializationMode => "fmi3EnterInitializationMode",
-        Call::ExitInitializationMode => "fmi3ExitInitializationMode",
-        Call::Terminate => "fmi3Terminate",
-        Call::Reset => "fmi3Reset",
-        Call::GetReal => "fmi3GetFloat64",
-        Call::GetInteger => "fmi3GetInt32",
-        Call::GetBoolean => "fmi3GetBoolean",
-        Call::GetString => "fmi3GetString",
-        Call::SetReal => "fmi3SetFloat64",
-        Call::SetInteger => "fmi3SetInt32",
-        Call::SetBoolean => "fmi3SetBoolean",
-        Call::SetString => "fmi3SetString",
-        Call::GetFmuState => "fmi3GetFMUState",
-        Call::SetFmuState => "fmi3SetFMUState",
-        Call::FreeFmuState => "fmi3FreeFMUState",
-        Call::SerializedFmuStateSize => "fmi3SerializedFMUStateSize",
-        Call::SerializeFmuState => "fmi3SerializeFMUState",
-        Call::DeSerializeFmuState => "fmi3DeserializeFMUState",
-        Call::GetDirectionalDerivative => "fmi3GetDirectionalDerivative",
-        Call::SetRealInputDerivatives => "fmi3SetInputDerivatives",
-        Call::GetRealOutputDerivatives => "fmi3GetOutputDerivatives",
-        Call::DoStep => "fmi3DoStep",
-        Call::CancelStep => "fmi3CancelStep",
-        Call::GetStatus => "fmi3GetStatus",
-        Call::EnterEventMode => "fmi3EnterEventMode",
-        Call::NewDiscreteStates => "fmi3UpdateDiscreteStates",
-        Call::EnterContinuousTimeMode => "fmi3EnterContinuousTimeMode",
-        Call::CompletedIntegratorStep => "fmi3CompletedIntegratorStep",
-        Call::SetTime => "fmi3SetTime",
-        Call::SetContinuousStates => "fmi3SetContinuousStates",
-        Call::GetDerivatives => "fmi3GetContinuousStateDerivatives",
-        Call::GetEventIndicators => "fmi3GetEventIndicators",
-        Call::GetContinuousStates => "fmi3GetContinuousStates",
-        Call::GetNominalsOfContinuousStates => "fmi3GetNominalsOfContinuousStates",
-    }
-}
-
-impl Function {
-    pub fn name(self) -> &'static str {
-        match self {
-            Function::Shared(call) => name_of(call),
-            Function::EnterStepMode => "fmi3EnterStepMode",
-            Function::GetNumberOfContinuousStates => "fmi3GetNumberOfContinuousStates",
-            Function::GetNumberOfEventIndicators => "fmi3GetNumberOfEventIndicators",
-        }
-    }
-
-    /// The phases the function is allowed in (FMI 3.0 §4.2 and §3.2 state
-    /// machines); Event Mode of co-simulation exists only with eventModeUsed.
-    #[inline]
-    fn allowed(self, interface: Interface, event_mode_used: bool) -> Phases {
-        let event = if event_mode_used { EVENT } else { 0 };
-        if let Some(phases) = match self {
-            Function::Shared(call) => call.allowed_in_both(),
-            _ => None,
-        } {
-            return phases;
-        }
-        match interface {
-            Interface::CoSimulation => match self {
-                Function::Shared(call) => match call {
-                    Call::Terminate => STEP | STEP_FAILED | event,
-                    // Instantiated: the start values (FMI 3.0 §2.3.2, as the Reference FMUs).
-                    Call::GetReal | Call::GetInteger | Call::GetBoolean | Call::GetString => {
-                        INSTANTIATED | INITIALIZATION | STEP | STEP_FAILED | event | TERMINATED | ERROR
-                    }
-                    Call::SetReal | Call::SetInteger | Call::SetBoolean | Call::SetString => {
-                        INSTANTIATED | INITIALIZATION | STEP | event
-                    }
-                    Call::GetRealOutputDerivatives => STEP | STEP_FAILED | event | TERMINATED | ERROR,
-                    Call::DoStep => STEP,
-                    Call::EnterEventMode if event_mode_used => STEP,
-                    Call::NewDiscreteStates => event,
-                    _ => 0,
-                },
-                Function::EnterStepMode => event,
-                Function::GetNumberOfContinuousStates | Function::GetNumberOfEventIndicators => 0,
-            },
-            Interface::ModelExchange => match self {
-                Function::Shared(call) => match call {
-                    Call::Terminate => EVENT | CONTINUOUS,
-                    Call::GetReal | Call::GetInteger | Call::GetBoolean | Call::GetString => {
-                        INSTANTIATED | INITIALIZATION | EVENT | CONTINUOUS | TERMINATED | ERROR
-                    }
-                    // Per variable: discrete inputs take effect in Event Mode only.
-                    Call::SetReal => INSTANTIATED | INITIALIZATION | EVENT | CONTINUOUS,
-                    Call::SetInteger | Call::SetBoolean | Call::SetString => INSTANTIATED | INITIALIZATION | EVENT,
-                    Call::GetDirectionalDerivative => INITIALIZATION | EVENT | CONTINUOUS | TERMINATED | ERROR,
-                    Call::EnterEventMode => CONTINUOUS,
-                    Call::NewDiscreteStates | Call::EnterContinuousTimeMode => EVENT,
-                    Call::CompletedIntegratorStep | Call::SetContinuousStates => CONTINUOUS,
-                    Call::SetTime => EVENT | CONTINUOUS,
-                    Call::GetDerivatives | Call::GetEventIndicators => {
-                        INITIALIZATION | EVENT | CONTINUOUS | TERMINATED | ERROR
-                    }
-                    Call::GetContinuousStates | Call::GetNominalsOfContinuousStates => {
-                        INSTANTIATED | INITIALIZATION | EVENT | CONTINUOUS | TERMINATED | ERROR
-                    }
-                    _ => 0,
-                },
-                Function::EnterStepMode => 0,
-                Function::GetNumberOfContinuousStates | Function::GetNumberOfEventIndicators => ALIVE,
-            },
-        }
-    }
-}
+use crate::instance::Instance;
+use crate::state::Snapshot;
+pub use fmu_shell::Function;
+use fmu_shell::{Call, CallResult, Interface, Log, Phase, Standard, Status};
 
 /// What `fmi3DoStep` reports.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -207,7 +83,7 @@ impl Fmi3Instance {
             self.core.log(
                 Status::Error,
                 crate::instance::Category::Error,
-                &format!("{name}: the instance is in the Fatal state"),
+                &format!("{name}: {}", fmu_shell::calls::FATAL_STATE),
             );
             return Status::Error;
         }
