@@ -7,9 +7,10 @@
 - figures/paper_*.png: the paper's scenario run on the FMU (subsets of the
   paper's Figs. 12-17 and 19-22, as scripts/run_paper.py draws them);
 - figures/loading_cycle.png: the loading cycle of scripts/loading_cycle.py;
-- diagram.png and the FMU icon's PNG: the schematic diagram.svg and
-  scripts/package/icon/icon.svg rendered by headless Chromium (FMI 3.0 wants
-  a PNG beside every SVG of these two).
+- diagram.png and the FMU icons' PNGs: the schematic diagram.svg,
+  scripts/package/icon/icon.svg and the controller's
+  crates/valve-controller/modelDescription/icon/icon.svg rendered by
+  headless Chromium (FMI 3.0 wants a PNG beside every SVG of these).
 
 The figures are committed, not drawn on every build: drawing them takes
 about a minute of simulation and plotting and needs the venv, cargo and
@@ -53,6 +54,7 @@ DOCS = REPO / "modelDescription" / "documentation"
 FIGURES = DOCS / "figures"
 MANIFEST = HERE / "figures.json"
 ICON = REPO / "scripts" / "package" / "icon"
+CONTROLLER_ICON = REPO / "crates" / "valve-controller" / "modelDescription" / "icon"
 DPI = 80
 
 
@@ -190,7 +192,8 @@ def main(argv=None) -> int:
 
     render_svg(DOCS / "diagram.svg", DOCS / "diagram.png", 1060, 550)
     render_svg(ICON / "icon.svg", ICON / "icon.png", 256, 256, transparent=True)
-    written += [DOCS / "diagram.png", ICON / "icon.png"]
+    render_svg(CONTROLLER_ICON / "icon.svg", CONTROLLER_ICON / "icon.png", 256, 256, transparent=True)
+    written += [DOCS / "diagram.png", ICON / "icon.png", CONTROLLER_ICON / "icon.png"]
 
     facts["sha256"] = {str(p.relative_to(REPO)): sha256(p) for p in written}
     MANIFEST.write_text(json.dumps(facts, indent=1) + "\n")

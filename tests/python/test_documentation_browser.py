@@ -139,3 +139,27 @@ def test_the_schematic_labels_are_the_model_descriptions_names(browser, extracte
             apart = (a["x"] + a["w"] <= b["x"] or b["x"] + b["w"] <= a["x"]
                      or a["y"] + a["h"] <= b["y"] or b["y"] + b["h"] <= a["y"])
             assert apart, (a["name"], b["name"])
+
+
+def test_the_controller_page_shows_its_states_and_the_fmu_its_own_icon(browser, tmp_path):
+    """dist/ValveController.fmu: its page's state diagram loads, names the
+    states its `stage` output describes, nothing leaves the FMU, and its icon
+    is its own, not the conveyor's."""
+    fmu = REPO / "dist" / "ValveController.fmu"
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(tmp_path)
+        conveyor_icon = zipfile.ZipFile(REPO / "dist" / "ShellConveyor.fmu").read("model.png")
+        assert z.read("model.png").startswith(b"\x89PNG") and z.read("model.png") != conveyor_icon
+    requests = open_page(browser, tmp_path / "documentation" / "index.html")
+    images = browser.evaluate(IMAGES)
+    assert any(i["src"].endswith("/states.svg") and i["width"] > 0 and i["complete"] for i in images), images
+    assert not outside(requests, tmp_path), outside(requests, tmp_path)
+    stage = next(v for v in ET.parse(tmp_path / "modelDescription.xml").getroot().iter("ScalarVariable")
+                 if v.get("name") == "stage")
+    svg = ET.parse(tmp_path / "documentation" / "states.svg").getroot()
+    shown = {t.text for t in svg.iter("{http://www.w3.org/2000/svg}text") if t.get("class") == "name"}
+    for state in ("Driving (0)", "Pausing (1)", "Resting (2)"):
+        assert state in shown
+        word, number = state.split()
+        assert f"{number[1]}: {word.lower()}" in stage.get("description").lower(), stage.get("description")
+    browser.screenshot(OUT / "documentation-controller.png")

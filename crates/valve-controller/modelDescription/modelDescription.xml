@@ -49,7 +49,7 @@
     <!-- 12 --><ScalarVariable name="target_bed" valueReference="11" causality="output" variability="discrete" initial="calculated"
       description="the bed the controller drives to or holds"><Integer/></ScalarVariable>
     <!-- 13 --><ScalarVariable name="stage" valueReference="12" causality="output" variability="discrete" initial="calculated"
-      description="0: driving, 1: pausing, 2: done (program 1) or holding the bed (program 2)"><Integer/></ScalarVariable>
+      description="0: driving, 1: pausing, 2: resting (program 1: done; program 2: holding the requested bed)"><Integer/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>

@@ -7,7 +7,8 @@
 //! for it (FMI 2.0: `linux64`, `win64`, ...). A platform FMI 2.0 names no
 //! folder for is left out of an FMI 2.0 FMU, with a note.
 //!
-//! The icon (`icon/icon.png`, rendered from `icon/icon.svg`) goes where the
+//! The icon (MODEL_DIR/icon/icon.png with icon.svg where the model has its
+//! own, else this packer's `icon/icon.png`, rendered from `icon/icon.svg`) goes where the
 //! standard puts it (its section "Structure of the ZIP file"): `model.png` at
 //! the root of an FMI 2.0 FMU, `terminalsAndIcons/icon.png` and `icon.svg`
 //! in an FMI 3.0 FMU (where the PNG is required whenever the SVG is there).
@@ -54,13 +55,27 @@ const PLATFORMS: &[Platform] = &[
 const ICON_PNG: &[u8] = include_bytes!("../icon/icon.png");
 const ICON_SVG: &[u8] = include_bytes!("../icon/icon.svg");
 
-/// The icon files of an FMU of `version` and their place in the archive.
-fn icons(version: &str) -> Vec<(&'static str, &'static [u8])> {
-    if version.starts_with("2.") {
-        vec![("model.png", ICON_PNG)]
+/// The icon files of an FMU of `version` and their place in the archive: the
+/// model's own (`MODEL_DIR/icon/icon.png` and `icon.svg`) where it has one,
+/// else the conveyor's.
+fn icons(version: &str, model_dir: &Path) -> Result<Vec<(&'static str, Vec<u8>)>, String> {
+    let own = model_dir.join("icon");
+    let read = |name: &str, default: &[u8]| -> Result<Vec<u8>, String> {
+        if own.is_dir() {
+            let path = own.join(name);
+            fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))
+        } else {
+            Ok(default.to_vec())
+        }
+    };
+    Ok(if version.starts_with("2.") {
+        vec![("model.png", read("icon.png", ICON_PNG)?)]
     } else {
-        vec![("terminalsAndIcons/icon.png", ICON_PNG), ("terminalsAndIcons/icon.svg", ICON_SVG)]
-    }
+        vec![
+            ("terminalsAndIcons/icon.png", read("icon.png", ICON_PNG)?),
+            ("terminalsAndIcons/icon.svg", read("icon.svg", ICON_SVG)?),
+        ]
+    })
 }
 
 /// The fmiVersion attribute of the root element.
@@ -136,8 +151,8 @@ fn package(
     for (name, binary) in &binaries {
         add(name, binary)?;
     }
-    for (name, bytes) in icons(version) {
-        add(name, bytes)?;
+    for (name, bytes) in icons(version, model_dir)? {
+        add(name, &bytes)?;
     }
     let documentation = model_dir.join("documentation");
     for path in files_below(&documentation).map_err(|e| e.to_string())? {
