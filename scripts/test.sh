@@ -20,7 +20,7 @@ bash scripts/setup.sh
 echo "== cargo fmt, clippy"
 cargo fmt --all --check
 cargo clippy --all-targets --locked -q -- -D warnings
-cargo clippy -p fmu-shell -p valve_controller --all-targets --locked -q -- -D warnings
+cargo clippy -p fmu-shell -p valve_controller -p fmu-package -p study-runner --all-targets --locked -q -- -D warnings
 
 echo "== Rust tests (model, solver, C API)"
 # The C-API tests load the cdylib, which cargo test does not rebuild.

@@ -168,8 +168,11 @@ fn known_platforms() -> String {
     PLATFORMS.iter().map(|p| p.fmi3).collect::<Vec<_>>().join(", ")
 }
 
-/// (model dir, output, [(platform, library)]) from either command-line form.
-fn parse(args: &[String]) -> Option<(PathBuf, PathBuf, Vec<(String, PathBuf)>)> {
+/// (platform, library) pairs: what goes into binaries/.
+type Libraries = Vec<(String, PathBuf)>;
+
+/// (model dir, output, libraries) from either command-line form.
+fn parse(args: &[String]) -> Option<(PathBuf, PathBuf, Libraries)> {
     if args.len() == 3 && !args.iter().any(|arg| arg.contains('=')) {
         let libraries = vec![("x86_64-linux".to_string(), PathBuf::from(&args[0]))];
         return Some((PathBuf::from(&args[1]), PathBuf::from(&args[2]), libraries));
