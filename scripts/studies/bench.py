@@ -26,8 +26,8 @@ from .study import local_cluster, run_study, runner_data
 N_RUNS = 96
 # The machine may be shared: medians of a few repeats.
 REPEATS = 5
-# Native runs per measurement, about a second of one worker's work.
-NATIVE_RUNS = {1e-3: 1024, 1e-4: 128}
+# Native runs per measurement, a few seconds of one worker's work, as in a study.
+NATIVE_RUNS = {1e-3: 4096, 1e-4: 512}
 
 
 def _study(fmu, dof: int, step: float, n: int):

@@ -210,9 +210,12 @@ def local_cluster(workers: int | None = None):
 
 
 RUNNERS = ("native", "python")
-# Runs per task at most: a native run takes about 1 ms, a Python one 10-30 ms;
-# a task then takes a few tenths of a second either way.
-MAX_BATCH = {"native": 256, "python": 32}
+# Runs per task at most: a native run takes about 1 ms, a Python one 10-30 ms.
+# A native task's fixed cost (the runner process, the library, the Dask round
+# trip, the part written) is about 20 ms: up to a second of runs keeps it
+# under 2 % (measured, 2 workers, 2048 runs: 256 runs a task 991 runs/s per
+# worker, 1024 runs a task 1028).
+MAX_BATCH = {"native": 1024, "python": 32}
 
 
 def default_batch_size(n_runs: int, n_workers: int, runner: str = "native") -> int:
