@@ -57,6 +57,9 @@ has_clang_headers() {
 }
 { has_libclang && has_clang_headers; } || need_apt+=(libclang-dev)
 valgrind --version >/dev/null 2>&1 || need_apt+=(valgrind)
+# SUNDIALS (CVODE for the Model Exchange loop and the benchmark) is built from
+# sundials-sys's bundled sources with cmake.
+need_command cmake cmake
 need_command chromium chromium # the documentation's browser test and figure script run `chromium`
 
 # What `python3 -m venv` needs: venv itself, and ensurepip with its wheels.

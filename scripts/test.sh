@@ -56,12 +56,6 @@ bash scripts/build_fmu.sh
 echo "== Model Exchange in fmusim's CVODE loop (tests/importers/cvode_me) against Co-Simulation"
 # SUNDIALS is built from sundials-sys's bundled sources (cmake), once per
 # machine into the importers' cache (cold: 2-5 minutes on 2 cores; the run: about 1 s).
-if ! command -v cmake >/dev/null; then
-  sudo_cmd=""
-  [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"
-  $sudo_cmd apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq cmake >/dev/null
-fi
 importers_dir=${XDG_CACHE_HOME:-$HOME/.cache}/shell-conveyor-importers
 cargo build --release --locked --quiet -p cvode-me --target-dir "$importers_dir"
 "$importers_dir/release/cvode-me" target/release/libshell_conveyor.so modelDescription/modelDescription.xml scripts/ssp
