@@ -40,14 +40,24 @@ need_command() { # need_command COMMAND PACKAGE: the package when the command is
   command -v "$1" >/dev/null || need_apt+=("$2")
 }
 
+# Whether a library in the linker's cache has a name matching the regex $1.
+# The list is read whole first: `grep -q` in a pipe stops reading early, and
+# with pipefail the writer's SIGPIPE would turn a match into a miss.
+linker_cache_has() {
+  local names
+  names=$(ldconfig -p 2>/dev/null | awk '{print $1}')
+  grep -Eq "$1" <<<"$names"
+}
 # clang-sys's names for the C library (not libclang-cpp, the C++ interface).
 libclang_pattern='^libclang(-[0-9.]+)?\.so(\.[0-9.]+)?$'
 has_libclang() {
   if [ -n "${LIBCLANG_PATH:-}" ]; then
-    find "$LIBCLANG_PATH" -maxdepth 1 -printf '%f\n' 2>/dev/null | grep -Eq "$libclang_pattern"
+    local names
+    names=$(find "$LIBCLANG_PATH" -maxdepth 1 -printf '%f\n' 2>/dev/null)
+    grep -Eq "$libclang_pattern" <<<"$names"
     return
   fi
-  ldconfig -p 2>/dev/null | awk '{print $1}' | grep -Eq "$libclang_pattern"
+  linker_cache_has "$libclang_pattern"
 }
 # bindgen parses the FMI headers with clang, which takes stddef.h from its
 # resource directory (Debian: libclang-common-N-dev).
@@ -73,7 +83,7 @@ venv_works() {
 }
 [ -x .venv/bin/python ] || venv_works || need_apt+=(python3-venv)
 # ecospy's libecosc.so links libtbb.so.12 (oneTBB), which its wheel does not ship.
-ldconfig -p 2>/dev/null | awk '{print $1}' | grep -qx 'libtbb\.so\.12' || need_apt+=(libtbb12)
+linker_cache_has '^libtbb\.so\.12$' || need_apt+=(libtbb12)
 
 cross_targets=(x86_64-pc-windows-gnu aarch64-unknown-linux-gnu)
 has_rustup_target() {

@@ -50,3 +50,10 @@ def test_libclang_path_is_searched_instead_of_the_cache(tmp_path):
     assert "libclang-dev" in would_install(tmp_path, ["libclang-14.so.1"], libclang_dir=["libclang-cpp.so.14"])
     (tmp_path / "b").mkdir()
     assert "libclang-dev" not in would_install(tmp_path / "b", [], libclang_dir=["libclang.so"])
+
+
+def test_a_match_early_in_a_long_cache_is_found(tmp_path):
+    # grep -q stops reading at the first match; with pipefail the writer's
+    # SIGPIPE must not turn that match into a miss.
+    filler = [f"libfiller{i}.so.1" for i in range(20000)]
+    assert "libclang-dev" not in would_install(tmp_path, ["libclang-14.so.1"] + filler)
