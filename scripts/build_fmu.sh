@@ -7,9 +7,11 @@
 # (FMI 3.0: x86_64-linux, x86_64-windows, aarch64-linux; with the model
 # description build.rs generates from the same declaration), and
 # dist/ValveController.fmu (FMI 2.0 Co-Simulation, the loading program on the
-# same FMI shell; Linux x86-64, from target/release). Every binary is
-# also kept in dist/binaries/<FMI 3.0 platform>/. Also builds the native runner
-# of design studies, target/release/study-runner (scripts/sweep.py).
+# same FMI shell: binaries/linux64 and binaries/win64, built alike; its
+# aarch64 library is built and tested too, but FMI 2.0 names no folder for
+# it). Every binary is also kept in dist/binaries/<FMI 3.0 platform>/. Also
+# builds the native runner of design studies, target/release/study-runner
+# (scripts/sweep.py).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 for arg in "$@"; do
@@ -19,19 +21,26 @@ for arg in "$@"; do
   esac
 done
 bash scripts/setup.sh
-# The tests' host library (target/release), linked against this machine's glibc.
+# The tests' host libraries (target/release), linked against this machine's glibc.
 cargo build --release --locked -p shell_conveyor
+cargo build --release --locked -p valve_controller
 # The native runner of design studies (scripts/sweep.py), for this host.
 cargo build --release --locked -p study-runner
-# The FMU's: Linux x86-64 against glibc 2.17, like the other platforms'.
-binaries=(x86_64-linux=dist/binaries/x86_64-linux/ShellConveyor.so)
-if [ "${SHELL_CONVEYOR_HOST_ONLY:-0}" != 1 ]; then
-  bash scripts/build_cross.sh
-  binaries+=(x86_64-windows=dist/binaries/x86_64-windows/ShellConveyor.dll
-    aarch64-linux=dist/binaries/aarch64-linux/ShellConveyor.so)
-else
-  bash scripts/build_cross.sh x86_64-linux
-fi
+# The FMUs': Linux x86-64 against glibc 2.17, like the other platforms'.
+platforms=(x86_64-linux)
+[ "${SHELL_CONVEYOR_HOST_ONLY:-0}" = 1 ] || platforms+=(x86_64-windows aarch64-linux)
+bash scripts/build_cross.sh "${platforms[@]}"
+# PLATFORM=LIBRARY for the packer: what build_cross.sh wrote for the model.
+binaries_of() { # binaries_of MODEL_IDENTIFIER
+  local platform
+  for platform in "${platforms[@]}"; do
+    case $platform in
+      *-windows) echo "$platform=dist/binaries/$platform/$1.dll" ;;
+      *) echo "$platform=dist/binaries/$platform/$1.so" ;;
+    esac
+  done
+}
+mapfile -t binaries < <(binaries_of ShellConveyor)
 cargo run --release --locked -q -p fmu-package -- modelDescription dist/ShellConveyor.fmu "${binaries[@]}"
 fmi3_description=$(cargo build --release --locked -p shell_conveyor --message-format=json 2>/dev/null |
   .venv/bin/python -c 'import json, sys
@@ -42,6 +51,6 @@ for line in sys.stdin:
 cargo run --release --locked -q -p fmu-package -- --description "$fmi3_description" \
   modelDescription dist/ShellConveyor-fmi3.fmu "${binaries[@]}"
 # The loading program's controller, on the same shell (crates/valve-controller).
-cargo build --release --locked -p valve_controller
+mapfile -t binaries < <(binaries_of ValveController)
 cargo run --release --locked -q -p fmu-package -- crates/valve-controller/modelDescription dist/ValveController.fmu \
-  x86_64-linux=target/release/libvalve_controller.so
+  "${binaries[@]}"
