@@ -1,10 +1,12 @@
-"""The Windows x86-64 and Linux aarch64 binaries, run here under wine and
-qemu-user by the same small C host (tests/cross/fmu_host.c) as the Linux
-x86-64 binary: full lifecycle for the full, dirty load case and both models,
-outputs against the Linux binary's, serialized states carried between the
-platforms, the panic boundary in the DLL, the import tables, and the FMI
-cross-check tree. SHELL_CONVEYOR_HOST_ONLY=1 (a Linux-only build) skips them;
-otherwise a missing binary or tool is a failure.
+"""The Windows x86-64 and Linux aarch64 binaries of both FMUs, run here under
+wine and qemu-user by the same small C host (tests/cross/fmu_host.c) as the
+Linux x86-64 binaries: full lifecycle for the full, dirty load case and both
+models, the conveyor alone and in the loading cycle with the valve
+controller (both binaries of one platform in one process), outputs against
+the Linux binaries', serialized states carried between the platforms, the
+panic boundary in the DLL, the import tables, and the FMI cross-check tree.
+SHELL_CONVEYOR_HOST_ONLY=1 (a Linux-only build) skips them; otherwise a
+missing binary or tool is a failure.
 """
 
 from __future__ import annotations
@@ -25,11 +27,19 @@ DIST = ROOT / "dist"
 OUT = ROOT / "out" / "cross"
 HOST_SOURCE = ROOT / "tests" / "cross" / "fmu_host.c"
 PRNG_SOURCE = ROOT / "tests" / "cross" / "process_prng.c"
-BINARIES = {
-    "x86_64-linux": DIST / "binaries" / "x86_64-linux" / "ShellConveyor.so",
-    "x86_64-windows": DIST / "binaries" / "x86_64-windows" / "ShellConveyor.dll",
-    "aarch64-linux": DIST / "binaries" / "aarch64-linux" / "ShellConveyor.so",
-}
+PLATFORMS = ("x86_64-linux", "x86_64-windows", "aarch64-linux")
+MODELS = ("ShellConveyor", "ValveController")
+
+
+def binary(model: str, platform: str) -> Path:
+    return DIST / "binaries" / platform / (model + (".dll" if platform.endswith("windows") else ".so"))
+
+
+BINARIES = {platform: binary("ShellConveyor", platform) for platform in PLATFORMS}
+CONTROLLER_DESCRIPTION = ROOT / "crates" / "valve-controller" / "modelDescription" / "modelDescription.xml"
+# What runs in the host: the conveyor alone, or coupled with the controller.
+SYSTEMS = ("conveyor", "loading-cycle")
+PITCH = 2 * 0.09 * 2 * np.pi / 6
 PANIC_PROBE = ROOT / "target" / "cross" / "panic-probe" / "x86_64-windows" / "ShellConveyor.dll"
 AARCH64_SYSROOT = Path("/usr/aarch64-linux-gnu")
 RELATIVE = 1e-12
@@ -80,9 +90,14 @@ def description():
 
 
 @pytest.fixture(scope="module")
+def controller_description():
+    return read_model_description(str(CONTROLLER_DESCRIPTION))
+
+
+@pytest.fixture(scope="module")
 def hosts(tmp_path_factory) -> dict[str, list[str]]:
     """The C host built for each platform; the command prefix that runs it."""
-    for path in [*BINARIES.values(), PANIC_PROBE]:
+    for path in [*(binary(m, p) for m in MODELS for p in PLATFORMS), PANIC_PROBE]:
         if not path.is_file():
             pytest.fail(f"{path} missing: build with `bash scripts/build_fmu.sh`", pytrace=False)
     build = tmp_path_factory.mktemp("hosts")
@@ -103,9 +118,12 @@ def hosts(tmp_path_factory) -> dict[str, list[str]]:
     }
 
 
-def run_host(hosts, description, platform: str, library: Path, args: list[str]) -> subprocess.CompletedProcess:
+def run_host(hosts, description, platform: str, library: Path, args: list[str],
+             controller_description=None) -> subprocess.CompletedProcess:
     windows = platform.endswith("windows")
     env = dict(os.environ, SHELL_CONVEYOR_GUID=description.guid)
+    if controller_description is not None:
+        env["VALVE_CONTROLLER_GUID"] = controller_description.guid
     if windows:
         cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "shell-conveyor"
         env.update(WINEPREFIX=str(cache / "wine"), WINEDEBUG="-all", WINEDLLOVERRIDES="mscoree,mshtml=")
@@ -121,18 +139,38 @@ def real_outputs(description):
     return [v for v in description.modelVariables if v.causality == "output" and v.type == "Real"]
 
 
-def lifecycle(hosts, description, platform: str, dof: int, state_in: Path | None = None) -> Path:
+def controller_integer_outputs(controller_description):
+    return [v for v in controller_description.modelVariables if v.causality == "output" and v.type == "Integer"]
+
+
+def columns(description, controller_description, system: str) -> list[str]:
+    """The names of a row of the host's outputs."""
+    names = [v.name for v in real_outputs(description)]
+    if system == "loading-cycle":
+        names += ["controller.valve_command"] + [
+            "controller." + v.name for v in controller_integer_outputs(controller_description)]
+    return names
+
+
+def lifecycle(hosts, description, controller_description, system: str, platform: str, dof: int,
+              state_dir: Path | None = None) -> Path:
     """Runs the C host on `platform`; returns its output folder."""
     vr = {v.name: v.valueReference for v in description.modelVariables}
-    out = OUT / platform / f"dof{dof}"
+    out = OUT / system / platform / f"dof{dof}"
     shutil.rmtree(out, ignore_errors=True)
     out.mkdir(parents=True)
     outputs = ",".join(str(v.valueReference) for v in real_outputs(description))
     args = [str(out), str(dof), str(vr["dof"]), str(vr["m_conveyor"]), str(vr["F_N"]), str(vr["f"]), outputs]
-    if state_in is not None:
-        args.append(str(state_in))
-    done = run_host(hosts, description, platform, BINARIES[platform], args)
-    assert done.returncode == 0, f"{platform} dof {dof}: {done.stderr[-3000:]}"
+    if system == "loading-cycle":
+        cvr = {v.name: v.valueReference for v in controller_description.modelVariables}
+        connected = ("valve_command", "bed", "locked")
+        links = [vr[n] for n in connected] + [cvr[n] for n in connected]
+        args += ["--controller", str(binary("ValveController", platform)), ",".join(map(str, links)),
+                 ",".join(str(v.valueReference) for v in controller_integer_outputs(controller_description))]
+    if state_dir is not None:
+        args.append(str(state_dir))
+    done = run_host(hosts, description, platform, BINARIES[platform], args, controller_description)
+    assert done.returncode == 0, f"{system} {platform} dof {dof}: {done.stderr[-3000:]}"
     return out
 
 
@@ -150,15 +188,17 @@ def largest_relative_difference(a: np.ndarray, b: np.ndarray) -> float:
 
 
 @pytest.fixture(scope="module")
-def runs(hosts, description):
-    """{(platform, dof): output folder}; the other platforms continue from
-    the Linux x86-64 state at t = 2 s."""
+def runs(hosts, description, controller_description):
+    """{(system, platform, dof): output folder}; the other platforms continue
+    from the Linux x86-64 states at t = 2 s."""
     result = {}
-    for dof in (1, 2):
-        reference = lifecycle(hosts, description, "x86_64-linux", dof)
-        result["x86_64-linux", dof] = reference
-        for platform in ("x86_64-windows", "aarch64-linux"):
-            result[platform, dof] = lifecycle(hosts, description, platform, dof, reference / "state.bin")
+    for system in SYSTEMS:
+        for dof in (1, 2):
+            reference = lifecycle(hosts, description, controller_description, system, "x86_64-linux", dof)
+            result[system, "x86_64-linux", dof] = reference
+            for platform in ("x86_64-windows", "aarch64-linux"):
+                result[system, platform, dof] = lifecycle(hosts, description, controller_description, system,
+                                                          platform, dof, reference)
     return result
 
 
@@ -169,28 +209,41 @@ def record(line: str) -> None:
     print(line, file=sys.stderr)
 
 
+@pytest.mark.parametrize("system", SYSTEMS)
 @pytest.mark.parametrize("platform", ["x86_64-windows", "aarch64-linux"])
 @pytest.mark.parametrize("dof", [1, 2])
-def test_outputs_agree_with_the_linux_binary(runs, description, platform, dof):
-    linux = read_rows(runs["x86_64-linux", dof] / "trajectory.txt")
-    other = read_rows(runs[platform, dof] / "trajectory.txt")
-    assert linux.shape == (4000, other.shape[1]) and np.isfinite(linux).all()
+def test_outputs_agree_with_the_linux_binary(runs, description, controller_description, system, platform, dof):
+    linux = read_rows(runs[system, "x86_64-linux", dof] / "trajectory.txt")
+    other = read_rows(runs[system, platform, dof] / "trajectory.txt")
+    names = columns(description, controller_description, system)
+    assert linux.shape == (4000, len(names)) and other.shape == linux.shape and np.isfinite(linux).all()
     # The run did something: the conveyor moved by one bed pitch.
-    x_conv = [v.name for v in real_outputs(description)].index("x_conv")
-    assert abs(linux[-1, x_conv] - 2 * 0.09 * 2 * np.pi / 6) < 1e-9
+    assert abs(linux[-1, names.index("x_conv")] - PITCH) < 1e-9
+    if system == "loading-cycle":
+        # The controller's default program: it opened the valve, closed it
+        # when the cross locked on bed 1, and pauses there (3 passes, 2 s pauses).
+        command = linux[:, names.index("controller.valve_command")]
+        assert command[0] == 1 and command[-1] == 0
+        last = dict(zip(names, linux[-1]))
+        assert (last["controller.passes_done"], last["controller.stage"]) == (1, 1)
+        # Closed, the motor stops: the conveyor alone still turns it at the end.
+        alone = read_rows(runs["conveyor", "x86_64-linux", dof] / "trajectory.txt")
+        omega = names.index("omega1")
+        assert abs(last["omega1"]) < 0.01 * abs(alone[-1, omega])
     difference = largest_relative_difference(linux, other)
-    record(f"{platform} dof{dof} trajectory: largest relative difference {difference:.3e}")
+    record(f"{system} {platform} dof{dof} trajectory: largest relative difference {difference:.3e}")
     assert difference <= RELATIVE
 
 
+@pytest.mark.parametrize("system", SYSTEMS)
 @pytest.mark.parametrize("platform", ["x86_64-windows", "aarch64-linux"])
 @pytest.mark.parametrize("dof", [1, 2])
-def test_a_linux_state_continues_identically_on_the_other_platform(runs, platform, dof):
-    linux = read_rows(runs["x86_64-linux", dof] / "trajectory.txt")[2000:]
-    continued = read_rows(runs[platform, dof] / "continued.txt")
-    own = read_rows(runs[platform, dof] / "trajectory.txt")[2000:]
+def test_a_linux_state_continues_identically_on_the_other_platform(runs, system, platform, dof):
+    linux = read_rows(runs[system, "x86_64-linux", dof] / "trajectory.txt")[2000:]
+    continued = read_rows(runs[system, platform, dof] / "continued.txt")
+    own = read_rows(runs[system, platform, dof] / "trajectory.txt")[2000:]
     difference = largest_relative_difference(linux, continued)
-    record(f"{platform} dof{dof} continued from the x86_64-linux state: {difference:.3e}")
+    record(f"{system} {platform} dof{dof} continued from the x86_64-linux states: {difference:.3e}")
     assert difference <= RELATIVE
     # Continuing from a foreign state equals continuing from its own to the
     # same bound: the state format carries everything, nothing platform-bound.
@@ -221,30 +274,35 @@ def elf_needed(path: Path) -> set[str]:
     return {line.split("[")[1].split("]")[0] for line in dump.splitlines() if "(NEEDED)" in line}
 
 
-def test_the_dll_imports_only_windows_system_dlls():
-    imports = dll_imports(BINARIES["x86_64-windows"])
-    record(f"x86_64-windows: {BINARIES['x86_64-windows'].stat().st_size} bytes, imports {' '.join(sorted(imports))}")
+@pytest.mark.parametrize("model", MODELS)
+def test_the_dll_imports_only_windows_system_dlls(model):
+    path = binary(model, "x86_64-windows")
+    imports = dll_imports(path)
+    record(f"{model} x86_64-windows: {path.stat().st_size} bytes, imports {' '.join(sorted(imports))}")
     assert "kernel32.dll" in imports
     assert imports <= WINDOWS_SYSTEM_DLLS, f"not a Windows system DLL: {imports - WINDOWS_SYSTEM_DLLS}"
 
 
+@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("platform", ["x86_64-linux", "aarch64-linux"])
-def test_the_shared_objects_need_only_glibc_and_libgcc_s(platform):
-    needed = elf_needed(BINARIES[platform])
-    record(f"{platform}: {BINARIES[platform].stat().st_size} bytes, needs {' '.join(sorted(needed))}")
+def test_the_shared_objects_need_only_glibc_and_libgcc_s(model, platform):
+    path = binary(model, platform)
+    needed = elf_needed(path)
+    record(f"{model} {platform}: {path.stat().st_size} bytes, needs {' '.join(sorted(needed))}")
     assert "libc.so.6" in needed
     assert needed <= LINUX_LIBRARIES, f"beyond glibc and libgcc_s: {needed - LINUX_LIBRARIES}"
 
 
-def test_the_fmu_carries_the_fmi2_platform_folders():
-    with zipfile.ZipFile(DIST / "ShellConveyor.fmu") as fmu:
-        names = set(fmu.namelist())
-        binaries = {n for n in names if n.startswith("binaries/")}
-        assert binaries == {"binaries/linux64/ShellConveyor.so", "binaries/win64/ShellConveyor.dll"}
+@pytest.mark.parametrize("model", MODELS)
+def test_the_fmi2_fmu_carries_the_fmi2_platform_folders(model):
+    expected = {f"binaries/linux64/{model}.so": binary(model, "x86_64-linux"),
+                f"binaries/win64/{model}.dll": binary(model, "x86_64-windows")}
+    with zipfile.ZipFile(DIST / f"{model}.fmu") as fmu:
+        binaries = {n for n in fmu.namelist() if n.startswith("binaries/")}
+        assert binaries == set(expected)
         # The very binaries tested above.
-        for name, platform in [("binaries/linux64/ShellConveyor.so", "x86_64-linux"),
-                               ("binaries/win64/ShellConveyor.dll", "x86_64-windows")]:
-            assert fmu.read(name) == BINARIES[platform].read_bytes()
+        for name, path in expected.items():
+            assert fmu.read(name) == path.read_bytes(), name
 
 
 def test_the_fmi3_fmu_carries_all_three_platforms():

@@ -1,9 +1,10 @@
 """The Linux binaries load on glibc 2.17 hosts (RHEL 7 and later, the
 manylinux2014 baseline): no symbol version they need is newer, read from
 their version-needs tables (readelf, which reads any architecture's ELF),
-in dist/binaries and inside both FMUs. The FMU's x86-64 binary, linked
-against glibc 2.17 by zig, gives results bit-identical to the tests' host
-library from the same sources, linked by the system's gcc."""
+in dist/binaries and inside the FMUs, the conveyor's and the controller's.
+The FMUs' x86-64 binaries, linked against glibc 2.17 by zig, give results
+bit-identical to the tests' host libraries from the same sources, linked by
+the system's gcc."""
 
 from __future__ import annotations
 
@@ -18,11 +19,20 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description, simulate_fmu
 
+from test_valve_controller import coupled
+
 ROOT = Path(__file__).resolve().parents[2]
 DIST = ROOT / "dist"
 HOST_LIBRARY = ROOT / "target" / "release" / "libshell_conveyor.so"
+CONTROLLER_HOST_LIBRARY = ROOT / "target" / "release" / "libvalve_controller.so"
 BASELINE = (2, 17)
 HOST_ONLY = os.environ.get("SHELL_CONVEYOR_HOST_ONLY") == "1"
+# FMU: its models' binaries (modelIdentifier) and the folders it has them in
+FMUS = {
+    "ShellConveyor.fmu": ("ShellConveyor", ["linux64"]),
+    "ShellConveyor-fmi3.fmu": ("ShellConveyor", ["x86_64-linux"] + ([] if HOST_ONLY else ["aarch64-linux"])),
+    "ValveController.fmu": ("ValveController", ["linux64"]),
+}
 
 
 def needed_versions(binary: Path) -> set[str]:
@@ -40,30 +50,41 @@ def newer_than_baseline(versions: set[str]) -> set[str]:
 
 
 def linux_binaries(tmp_path: Path) -> dict[str, Path]:
-    binaries = {"dist x86_64-linux": DIST / "binaries" / "x86_64-linux" / "ShellConveyor.so"}
-    if not HOST_ONLY:
-        binaries["dist aarch64-linux"] = DIST / "binaries" / "aarch64-linux" / "ShellConveyor.so"
-    for fmu, folders in [("ShellConveyor.fmu", ["linux64"]),
-                         ("ShellConveyor-fmi3.fmu", ["x86_64-linux"] + ([] if HOST_ONLY else ["aarch64-linux"]))]:
+    binaries = {}
+    for model in ("ShellConveyor", "ValveController"):
+        for platform in ["x86_64-linux"] + ([] if HOST_ONLY else ["aarch64-linux"]):
+            binaries[f"dist {platform} {model}"] = DIST / "binaries" / platform / f"{model}.so"
+    for fmu, (model, folders) in FMUS.items():
         with zipfile.ZipFile(DIST / fmu) as archive:
             for folder in folders:
-                target = tmp_path / fmu / folder / "ShellConveyor.so"
+                target = tmp_path / fmu / folder / f"{model}.so"
                 target.parent.mkdir(parents=True)
-                target.write_bytes(archive.read(f"binaries/{folder}/ShellConveyor.so"))
+                target.write_bytes(archive.read(f"binaries/{folder}/{model}.so"))
                 binaries[f"{fmu} {folder}"] = target
     return binaries
 
 
-def test_no_linux_binary_needs_a_glibc_newer_than_2_17(tmp_path):
+def needed_libraries(binary: Path) -> set[str]:
+    """The shared libraries the binary names (DT_NEEDED)."""
+    table = subprocess.run([shutil.which("readelf"), "-d", str(binary)], check=True, capture_output=True,
+                           text=True).stdout
+    return set(re.findall(r"\(NEEDED\)\s+Shared library: \[([^]]+)\]", table))
+
+
+def test_no_linux_binary_needs_a_glibc_newer_than_2_17_nor_libgcc_s(tmp_path):
     for label, binary in linux_binaries(tmp_path).items():
         assert binary.is_file(), f"{label}: {binary} missing; build with scripts/build_fmu.sh"
         assert newer_than_baseline(needed_versions(binary)) == set(), label
+        # zig's unwinder is linked in: nothing to find on the host beyond glibc.
+        libraries = needed_libraries(binary)
+        assert "libc.so.6" in libraries and not any(n.startswith("libgcc_s") for n in libraries), (label, libraries)
 
 
 def test_the_check_sees_what_the_build_machine_links():
     """The host library links this machine's glibc (2.34 or later for
-    Rust's std): the check would catch an FMU binary built like it."""
+    Rust's std) and libgcc_s: the check would catch an FMU binary built like it."""
     assert newer_than_baseline(needed_versions(HOST_LIBRARY)), "the tests' library needs no newer glibc?"
+    assert "libgcc_s.so.1" in needed_libraries(HOST_LIBRARY), "gcc's link names libgcc_s"
 
 
 @pytest.mark.parametrize("dof", [1, 2])
@@ -82,6 +103,25 @@ def test_the_fmu_binary_gives_the_host_library_s_results_bit_for_bit(tmp_path, d
     for zig, gcc in (runs[0:2], runs[2:4]):
         for name in zig.dtype.names:
             assert np.array_equal(zig[name], gcc[name]), name
+
+
+def test_the_controller_binary_gives_the_host_library_s_decisions_bit_for_bit(fmu_path, tmp_path):
+    """Coupled with the conveyor, the packed controller and the host library
+    close and open the valve at the same steps, and the conveyor follows alike."""
+    packed = DIST / "ValveController.fmu"
+    host = tmp_path / "ValveController.fmu"
+    with zipfile.ZipFile(packed) as source, zipfile.ZipFile(host, "w") as target:
+        for item in source.infolist():
+            data = source.read(item)
+            if item.filename == "binaries/linux64/ValveController.so":
+                assert data != CONTROLLER_HOST_LIBRARY.read_bytes()
+                data = CONTROLLER_HOST_LIBRARY.read_bytes()
+            target.writestr(item, data)
+    (zig, _), (gcc, _) = (coupled(fmu_path, path, 8.0, {}) for path in (packed, host))
+    # The run has the program's decisions in it: closed on bed 1, opened again after the pause.
+    valve = [row[4] for row in zig]
+    assert 0.0 in valve and valve[-1] == 1.0
+    assert np.array_equal(np.array(zig, dtype=float), np.array(gcc, dtype=float))
 
 
 @pytest.mark.parametrize("platform", ["x86_64-linux"] + ([] if HOST_ONLY else ["aarch64-linux"]))
