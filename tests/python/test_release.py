@@ -1,6 +1,7 @@
-"""Release files: one version everywhere, the licence and its notices in both
-FMUs for every crate linked into the binaries, and scripts/release.sh's
-SHA256SUMS against the files it names (hashed here with hashlib).
+"""Release files: one version everywhere, the licence and its notices in each
+FMU for every crate linked into its binaries and for no other, and
+scripts/release.sh's SHA256SUMS against the files it names (hashed here with
+hashlib).
 """
 
 import hashlib
@@ -17,10 +18,20 @@ from test_fmi3 import fmu3_path  # noqa: F401  (fixture)
 
 ROOT = Path(__file__).resolve().parents[2]
 LICENSES = ROOT / "modelDescription" / "documentation" / "licenses"
+CONTROLLER_LICENSES = ROOT / "crates" / "valve-controller" / "modelDescription" / "documentation" / "licenses"
+CONTROLLER_FMU = ROOT / "dist" / "ValveController.fmu"
+# package: its licences folder, and crates it links for certain
+MODELS = {
+    "shell_conveyor": (LICENSES, {"nalgebra-0.35.0", "libm-0.2.16", "fmi-sys-0.6.0", "fmu-shell-0.1.0"}),
+    "valve_controller": (CONTROLLER_LICENSES, {"fmi-sys-0.6.0", "fmu-shell-0.1.0"}),
+}
 
 
-def crate_version() -> str:
-    return re.search(r'^version = "([^"]+)"$', (ROOT / "Cargo.toml").read_text(), re.M).group(1)
+def crate_version(manifest: Path = ROOT / "Cargo.toml") -> str:
+    return re.search(r'^version = "([^"]+)"$', manifest.read_text(), re.M).group(1)
+
+
+CONTROLLER_VERSION = crate_version(ROOT / "crates" / "valve-controller" / "Cargo.toml")
 
 
 def test_one_version_in_cargo_both_descriptions_and_the_changelog(fmu_path, fmu3_path):  # noqa: F811
@@ -34,10 +45,10 @@ def test_one_version_in_cargo_both_descriptions_and_the_changelog(fmu_path, fmu3
     assert first == version, "the changelog's newest entry is not this version"
 
 
-def linked_crates() -> set:
+def linked_crates(package: str) -> set:
     """name-version of every crate in the library's normal dependency tree on
     any platform, leaving out proc-macros and what only they use."""
-    tree = subprocess.run(["cargo", "tree", "--locked", "-p", "shell_conveyor", "-e", "normal", "--target", "all",
+    tree = subprocess.run(["cargo", "tree", "--locked", "-p", package, "-e", "normal", "--target", "all",
                            "--prefix", "depth", "-f", "{p}"], cwd=ROOT, check=True, capture_output=True,
                           text=True).stdout
     crates, macro_depth = set(), None
@@ -52,27 +63,35 @@ def linked_crates() -> set:
     return crates
 
 
-def test_every_linked_crate_has_its_notice():
-    crates = linked_crates()
-    assert {"nalgebra-0.35.0", "libm-0.2.16", "fmi-sys-0.6.0"} <= crates
-    index = (LICENSES / "README.txt").read_text()
+@pytest.mark.parametrize("package", MODELS)
+def test_every_linked_crate_has_its_notice_and_no_other_crate_one(package):
+    licenses, certain = MODELS[package]
+    crates = linked_crates(package)
+    assert certain <= crates
+    index = (licenses / "README.txt").read_text()
     for crate in sorted(crates):
-        folder = LICENSES / crate
+        folder = licenses / crate
         files = [f for f in folder.glob("*") if f.stat().st_size > 200] if folder.is_dir() else []
         assert files, f"{crate}: no licence notice in {folder.relative_to(ROOT)} (run scripts/licenses.py)"
         assert f"{crate}/" in index, f"{crate}: not in licenses/README.txt"
-    assert (LICENSES / "LICENSE.txt").read_text() == (ROOT / "LICENSE").read_text()
-    std = list(LICENSES.glob("rust-std-*/COPYRIGHT-library.html"))
+    # Only what this model's binaries link: the runtimes' notices and the crates'.
+    folders = {f.name for f in licenses.iterdir() if f.is_dir()}
+    runtimes = {f for f in folders if f.startswith("rust-std-") or f == "mingw-w64-runtime"}
+    assert folders - runtimes == crates
+    assert (licenses / "LICENSE.txt").read_text() == (ROOT / "LICENSE").read_text()
+    std = list(licenses.glob("rust-std-*/COPYRIGHT-library.html"))
     assert std and "Rust Standard Library" in std[0].read_text()
-    bsd = (LICENSES / "fmi-sys-0.6.0" / "FMI2-headers-BSD-2-Clause.txt").read_text()
+    bsd = (licenses / "fmi-sys-0.6.0" / "FMI2-headers-BSD-2-Clause.txt").read_text()
     assert "Modelica Association" in bsd and "Redistributions in binary form" in bsd
 
 
-def test_both_fmus_carry_the_licenses_folder(fmu_path, fmu3_path):  # noqa: F811
-    wanted = {"documentation/licenses/" + str(f.relative_to(LICENSES)) for f in LICENSES.rglob("*") if f.is_file()}
-    for path in (fmu_path, fmu3_path):
-        with zipfile.ZipFile(path) as z:
-            assert wanted <= set(z.namelist()), sorted(wanted - set(z.namelist()))[:5]
+def test_each_fmu_carries_its_own_licenses_folder(fmu_path, fmu3_path):  # noqa: F811
+    for licenses, paths in [(LICENSES, (fmu_path, fmu3_path)), (CONTROLLER_LICENSES, (CONTROLLER_FMU,))]:
+        wanted = {"documentation/licenses/" + str(f.relative_to(licenses)) for f in licenses.rglob("*") if f.is_file()}
+        for path in paths:
+            with zipfile.ZipFile(path) as z:
+                packed = {n for n in z.namelist() if n.startswith("documentation/licenses/")}
+            assert packed == wanted, (path.name, sorted(packed ^ wanted)[:5])
 
 
 def fake_fmu(path: Path, version: str, binaries: list) -> None:
@@ -83,12 +102,14 @@ def fake_fmu(path: Path, version: str, binaries: list) -> None:
             z.writestr(f"binaries/{b}", b"\0" * 64)
 
 
-def release(tmp_path: Path, version: str):
+def release(tmp_path: Path, version: str, controller_version: str | None = None,
+            controller_binaries=("linux64/ValveController.so", "win64/ValveController.dll")):
     dist = tmp_path / "dist"
-    dist.mkdir()
+    dist.mkdir(parents=True)
     fake_fmu(dist / "ShellConveyor.fmu", version, ["linux64/ShellConveyor.so", "win64/ShellConveyor.dll"])
     fake_fmu(dist / "ShellConveyor-fmi3.fmu", version, ["x86_64-linux/ShellConveyor.so",
              "x86_64-windows/ShellConveyor.dll", "aarch64-linux/ShellConveyor.so"])
+    fake_fmu(dist / "ValveController.fmu", controller_version or CONTROLLER_VERSION, list(controller_binaries))
     (dist / "ShellConveyor.ssp").write_bytes(b"ssp archive")
     out = tmp_path / "release"
     run = subprocess.run(["bash", str(ROOT / "scripts" / "release.sh"), "--no-build", "--dist", str(dist),
@@ -102,7 +123,8 @@ def test_release_names_files_by_version_and_sums_match(tmp_path):
     version = crate_version()
     run, out = release(tmp_path, version)
     assert run.returncode == 0, run.stderr
-    expected = {f"ShellConveyor-{version}.fmu", f"ShellConveyor-fmi3-{version}.fmu", f"ShellConveyor-{version}.ssp"}
+    expected = {f"ShellConveyor-{version}.fmu", f"ShellConveyor-fmi3-{version}.fmu", f"ShellConveyor-{version}.ssp",
+                f"ValveController-{CONTROLLER_VERSION}.fmu"}
     assert {f.name for f in out.iterdir()} == expected | {"SHA256SUMS"}
     lines = (out / "SHA256SUMS").read_text().splitlines()
     listed = {}
@@ -117,3 +139,11 @@ def test_release_names_files_by_version_and_sums_match(tmp_path):
 def test_release_refuses_an_fmu_of_another_version(tmp_path):
     run, out = release(tmp_path, "0.0.1")
     assert run.returncode != 0 and "0.0.1" in run.stderr and not out.exists()
+
+
+def test_release_refuses_a_controller_of_another_version_or_without_windows(tmp_path):
+    run, out = release(tmp_path / "version", crate_version(), controller_version="0.0.1")
+    assert run.returncode != 0 and "ValveController.fmu" in run.stderr and "0.0.1" in run.stderr
+    assert not out.exists()
+    run, out = release(tmp_path / "platform", crate_version(), controller_binaries=["linux64/ValveController.so"])
+    assert run.returncode != 0 and "no binaries/win64/ValveController.dll" in run.stderr and not out.exists()
