@@ -1,7 +1,10 @@
 #!/usr/bin/env python3
-"""Package the ShellConveyor FMU and its load cases as an SSP 1.0 archive.
+"""Package the ShellConveyor FMU and its load cases as SSP 1.0 archives.
 
-Writes dist/ShellConveyor.ssp, a zip with
+Writes dist/ShellConveyor.ssp (the conveyor alone, valve open) and
+dist/LoadingCycle.ssp (the conveyor driven by the valve controller).
+
+dist/ShellConveyor.ssp is a zip with
 
   SystemStructure.ssd        default variant: load case empty_clean
   empty_dirty.ssd            variant: load case empty_dirty
@@ -33,14 +36,28 @@ component declares an input connector only where a connection drives it
 component. The outputs a user looks at are connectors; the parameters are
 set by the binding, which needs no connector.
 
+dist/LoadingCycle.ssp has the same four variants, each a system of two
+components: ShellConveyor (bound to the load case as above) and
+ValveController (dist/ValveController.fmu, on its start values: the
+default stop-and-go program, 3 passes with 2 s pauses, sampled every
+1 ms). Three connections close the loop, each from a component's output
+to the other's input: ValveController.valve_command -> ShellConveyor.
+valve_command, ShellConveyor.bed -> ValveController.bed, ShellConveyor.
+locked -> ValveController.locked. The controller's input bed_request
+(used by its bed-selection program only) is no connector: nothing drives
+it, so it keeps its start value. The DefaultExperiment is the
+controller's (0 to 20 s: the program shows itself within it).
+
 The .ssv files under scripts/ssp/ are the source of the load cases (values
 of model documentation §5); this script checks that they parse and set
 parameters or inputs of the FMU, copies them, and writes the SSDs. Connector
 types and units come from the FMU's modelDescription.xml, so the SSDs cannot
 drift from the FMU.
 
-Usage: .venv/bin/python scripts/make_ssp.py [--fmu dist/ShellConveyor.fmu]
-           [--ssv-dir scripts/ssp] [--out dist/ShellConveyor.ssp]
+Usage: .venv/bin/python scripts/make_ssp.py            (both archives into dist/)
+       .venv/bin/python scripts/make_ssp.py [--system ShellConveyor|LoadingCycle]
+           [--fmu dist/ShellConveyor.fmu] [--controller dist/ValveController.fmu]
+           [--ssv-dir scripts/ssp] [--out dist/<system>.ssp]
        .venv/bin/python scripts/make_ssp.py --select full_dirty
            [--ssp dist/ShellConveyor.ssp] --out out/full_dirty.ssp
 """
@@ -55,9 +72,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_FMU = REPO_ROOT / "dist" / "ShellConveyor.fmu"
+DIST = REPO_ROOT / "dist"
+DEFAULT_FMU = DIST / "ShellConveyor.fmu"
+DEFAULT_CONTROLLER = DIST / "ValveController.fmu"
 DEFAULT_SSV_DIR = REPO_ROOT / "scripts" / "ssp"
-DEFAULT_OUT = REPO_ROOT / "dist" / "ShellConveyor.ssp"
+DEFAULT_OUT = DIST / "ShellConveyor.ssp"
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -74,11 +93,18 @@ DEFAULT_CASE = CASES[0]
 DEFAULT_SSD = "SystemStructure.ssd"
 
 COMPONENT = "ShellConveyor"
-SYSTEM = "ShellConveyorSystem"
+CONTROLLER = "ValveController"
+# (name, description) of each archive's system.
+SYSTEM = ("ShellConveyorSystem", "Hydraulic drive of a shell conveyor with a Maltese cross")
+CYCLE_SYSTEM = ("LoadingCycle", "The shell conveyor's loading program: the valve controller "
+                                "stops the conveyor on each bed for a pause")
 
 # Outputs exposed as connectors: what a user looks at first, and F_f = f*F_N,
 # which shows that the load case reached the FMU.
 OUTPUTS = ("x_conv", "v_conv", "omega1", "p1", "p2", "valve_opening", "engaged", "passes", "F_f")
+# In the loading cycle also what the controller reads, and the controller's outputs.
+CYCLE_OUTPUTS = OUTPUTS + ("bed", "locked")
+CONTROLLER_OUTPUTS = ("valve_command", "passes_done", "stage", "target_bed")
 
 # Fixed timestamp: the archive's bytes depend only on its contents.
 ZIP_DATE = (2024, 1, 1, 0, 0, 0)
@@ -116,6 +142,13 @@ class Fmu:
             units[u.get("name")] = dict(bu.attrib) if bu is not None else {}
         return units
 
+    def start(self, name: str) -> str | None:
+        """The start value of a variable, as the model description writes it."""
+        for sv in self.md.iter("ScalarVariable"):
+            if sv.get("name") == name:
+                return next(iter(sv)).get("start")
+        raise KeyError(name)
+
     def default_experiment(self) -> dict:
         de = self.md.find("DefaultExperiment")
         return {k: de.get(k) for k in ("startTime", "stopTime") if de is not None and de.get(k) is not None}
@@ -142,6 +175,14 @@ class Connection:
     end_connector: str
 
 
+# The controller's loop: its command to the conveyor, the conveyor's bed and lock to it.
+CYCLE_CONNECTIONS = (
+    Connection(CONTROLLER, "valve_command", COMPONENT, "valve_command"),
+    Connection(COMPONENT, "bed", CONTROLLER, "bed"),
+    Connection(COMPONENT, "locked", CONTROLLER, "locked"),
+)
+
+
 def check_ssv(path: Path, case: str, variables: dict) -> None:
     """The parameter set parses, is named after its case and sets FMU parameters or inputs."""
     root = ET.parse(path).getroot()
@@ -162,7 +203,7 @@ def component_connectors(comp: Component, connections: list) -> list:
         if variables[name][0] != "output":
             raise SystemExit(f"{comp.name}.{name} is not an output")
     for name in driven:
-        if variables[name][0] != "input":
+        if variables.get(name, ("",))[0] != "input":
             raise SystemExit(f"{comp.name}.{name}: a connection ends at a non-input")
     sources = [c.start_connector for c in connections if c.start_element == comp.name]
     missing = [n for n in sources if n not in comp.outputs]
@@ -172,19 +213,30 @@ def component_connectors(comp: Component, connections: list) -> list:
 
 
 def build_ssd(name: str, description: str, components: list, connections: list,
-              bindings: dict) -> bytes:
-    """One SSD: the components, their connections, one parameter set per component in `bindings`."""
+              bindings: dict, system: tuple = SYSTEM, experiment: dict | None = None) -> bytes:
+    """One SSD: the components, their connections, one parameter set per component in
+    `bindings`; `system` is the system's (name, description), `experiment` the
+    DefaultExperiment (default: the first component's)."""
     root = ET.Element(q("ssd", "SystemStructureDescription"), {
         "version": "1.0", "name": name, "description": description,
         "generationTool": "shell_conveyor scripts/make_ssp.py",
     })
-    system = ET.SubElement(root, q("ssd", "System"), {
-        "name": SYSTEM, "description": "Hydraulic drive of a shell conveyor with a Maltese cross",
-    })
+    system_name, system_description = system
+    system = ET.SubElement(root, q("ssd", "System"), {"name": system_name, "description": system_description})
     names = {c.name for c in components}
     for c in connections:
         if c.start_element not in names or c.end_element not in names:
             raise SystemExit(f"{c}: a connection must start and end at a component")
+    kinds = {(comp.name, n): v[1] for comp in components for n, v in comp.fmu.variables().items()}
+    for c in connections:
+        start, end = kinds.get((c.start_element, c.start_connector)), kinds.get((c.end_element, c.end_connector))
+        if start is not None and end is not None and start != end:
+            raise SystemExit(f"{c}: connects a {start} to a {end}")
+    # Every input connector is driven by exactly one connection.
+    ends = [(c.end_element, c.end_connector) for c in connections]
+    twice = sorted({e for e in ends if ends.count(e) > 1})
+    if twice:
+        raise SystemExit(f"{twice}: an input driven by more than one connection")
     elements = ET.SubElement(system, q("ssd", "Elements"))
     used_units: dict = {}
     for comp in components:
@@ -216,7 +268,8 @@ def build_ssd(name: str, description: str, components: list, connections: list,
     for unit, base in used_units.items():
         u = ET.SubElement(units_el, q("ssc", "Unit"), {"name": unit})
         ET.SubElement(u, q("ssc", "BaseUnit"), base)
-    ET.SubElement(root, q("ssd", "DefaultExperiment"), components[0].fmu.default_experiment())
+    ET.SubElement(root, q("ssd", "DefaultExperiment"),
+                  experiment if experiment is not None else components[0].fmu.default_experiment())
     ET.indent(root, space="  ")
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
 
@@ -244,21 +297,43 @@ def write_archive(out: Path, entries: dict) -> Path:
     return out
 
 
-def make_ssp(fmu_path: Path, ssv_dir: Path, out: Path) -> Path:
-    fmu = Fmu(fmu_path)
-    variables = fmu.variables()
+def write_variants(out: Path, components: list, connections: list, ssv_dir: Path, describe,
+                   system: tuple, experiment: dict) -> Path:
+    """An archive of one SSD per load case (the conveyor, components[0], bound to
+    the case), the components' FMUs and the cases' parameter sets."""
+    conveyor = components[0]
+    variables = conveyor.fmu.variables()
     for case in CASES:
         check_ssv(ssv_dir / f"{case}.ssv", case, variables)
-    conveyor = Component(COMPONENT, fmu, OUTPUTS)
     entries = {}
     for case in CASES:
-        desc = f"ShellConveyor FMU with load case {case} (model documentation §5)"
-        entries[ssd_filename(case)] = build_ssd(case, desc, [conveyor], [],
-                                                {COMPONENT: f"resources/{case}.ssv"})
-    entries[conveyor.source] = fmu.path.read_bytes()
+        entries[ssd_filename(case)] = build_ssd(case, describe(case), components, list(connections),
+                                                {conveyor.name: f"resources/{case}.ssv"}, system, experiment)
+    for comp in components:
+        entries[comp.source] = comp.fmu.path.read_bytes()
     for case in CASES:
         entries[f"resources/{case}.ssv"] = (ssv_dir / f"{case}.ssv").read_bytes()
     return write_archive(out, entries)
+
+
+def make_ssp(fmu_path: Path, ssv_dir: Path, out: Path) -> Path:
+    """dist/ShellConveyor.ssp: the conveyor alone, its valve open."""
+    fmu = Fmu(fmu_path)
+    return write_variants(out, [Component(COMPONENT, fmu, OUTPUTS)], [], ssv_dir,
+                          lambda case: f"ShellConveyor FMU with load case {case} (model documentation §5)",
+                          SYSTEM, fmu.default_experiment())
+
+
+def make_loading_cycle(fmu_path: Path, controller_path: Path, ssv_dir: Path, out: Path,
+                       connections=CYCLE_CONNECTIONS) -> Path:
+    """dist/LoadingCycle.ssp: the conveyor under the valve controller's default program."""
+    controller = Fmu(controller_path)
+    components = [Component(COMPONENT, Fmu(fmu_path), CYCLE_OUTPUTS),
+                  Component(CONTROLLER, controller, CONTROLLER_OUTPUTS)]
+    return write_variants(out, components, connections, ssv_dir,
+                          lambda case: f"ShellConveyor FMU with load case {case} (model documentation §5) "
+                                       f"under the ValveController FMU's stop-and-go program",
+                          CYCLE_SYSTEM, controller.default_experiment())
 
 
 def variant_names(ssp: Path) -> dict:
@@ -288,12 +363,19 @@ def select_variant(ssp: Path, name: str, out: Path) -> Path:
     return write_archive(out, dict(sorted(entries.items(), key=lambda kv: kv[0] != DEFAULT_SSD)))
 
 
+SYSTEMS = ("ShellConveyor", "LoadingCycle")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--system", choices=SYSTEMS, default=None,
+                    help="write only this archive (default: both; with --out: ShellConveyor)")
     ap.add_argument("--fmu", type=Path, default=DEFAULT_FMU, help="the FMU (default dist/ShellConveyor.fmu)")
+    ap.add_argument("--controller", type=Path, default=DEFAULT_CONTROLLER,
+                    help="the controller FMU of LoadingCycle.ssp (default dist/ValveController.fmu)")
     ap.add_argument("--ssv-dir", type=Path, default=DEFAULT_SSV_DIR,
                     help="directory of the <case>.ssv files (default scripts/ssp)")
-    ap.add_argument("--out", type=Path, default=None, help="the SSP (default dist/ShellConveyor.ssp)")
+    ap.add_argument("--out", type=Path, default=None, help="the SSP (default dist/<system>.ssp)")
     ap.add_argument("--select", metavar="CASE", choices=CASES,
                     help="instead: copy --ssp with CASE as its default variant to --out")
     ap.add_argument("--ssp", type=Path, default=DEFAULT_OUT, help="the archive --select reads")
@@ -301,12 +383,20 @@ def main(argv=None) -> int:
     if args.select:
         if args.out is None:
             ap.error("--select needs --out")
-        out = select_variant(args.ssp, args.select, args.out)
+        outs = [select_variant(args.ssp, args.select, args.out)]
     else:
-        out = make_ssp(args.fmu, args.ssv_dir, args.out or DEFAULT_OUT)
-    print(f"wrote {out}:")
-    for n, v in variant_names(out).items():
-        print(f"  {n}: {v}")
+        systems = [args.system] if args.system else ["ShellConveyor"] if args.out else list(SYSTEMS)
+        outs = []
+        for system in systems:
+            out = args.out or DIST / f"{system}.ssp"
+            if system == "ShellConveyor":
+                outs.append(make_ssp(args.fmu, args.ssv_dir, out))
+            else:
+                outs.append(make_loading_cycle(args.fmu, args.controller, args.ssv_dir, out))
+    for out in outs:
+        print(f"wrote {out}:")
+        for n, v in variant_names(out).items():
+            print(f"  {n}: {v}")
     return 0
 
 

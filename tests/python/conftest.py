@@ -27,6 +27,15 @@ def fmu_path() -> Path:
 
 
 @pytest.fixture(scope="session")
+def controller_path() -> Path:
+    """dist/ValveController.fmu, built beside the conveyor's FMU."""
+    path = Path(__file__).resolve().parents[2] / "dist" / "ValveController.fmu"
+    if not path.is_file():
+        pytest.fail(f"{path} not found: build it with `bash scripts/build_fmu.sh`", pytrace=False)
+    return path
+
+
+@pytest.fixture(scope="session")
 def conveyor(fmu_path):
     """The FMU extracted once for the whole session."""
     with cc.ConveyorFMU(fmu_path) as fmu:

@@ -388,3 +388,95 @@ def test_readme_load_case_table():
         conveyor, guides = case.split("_")
         assert row["conveyor, guides"] == f"{conveyor}, {guides}"
         assert ("(default)" in label) == (case == make_ssp.DEFAULT_CASE)
+
+
+# --- dist/LoadingCycle.ssp: the conveyor and the valve controller -------------------------
+
+@pytest.fixture(scope="module")
+def cycle_ssp(tmp_path_factory, fmu_path, controller_path):
+    out = tmp_path_factory.mktemp("cycle") / "LoadingCycle.ssp"
+    assert make_ssp.main(["--system", "LoadingCycle", "--fmu", str(fmu_path), "--controller", str(controller_path),
+                          "--ssv-dir", str(SSV_DIR), "--out", str(out)]) == 0
+    return out
+
+
+def fmu_variables(fmu: Path) -> dict:
+    """name -> (causality, type tag, start)."""
+    with zipfile.ZipFile(fmu) as z:
+        root = ET.fromstring(z.read("modelDescription.xml"))
+    return {sv.get("name"): (sv.get("causality", "local"), next(iter(sv)).tag, next(iter(sv)).get("start"))
+            for sv in root.iter("ScalarVariable")}
+
+
+def test_loading_cycle_archive(cycle_ssp, fmu_path, controller_path):
+    """Both FMUs as they are, the four parameter sets, one SSD per case."""
+    with zipfile.ZipFile(cycle_ssp) as z:
+        assert z.testzip() is None
+        assert z.read(FMU_IN_SSP) == Path(fmu_path).read_bytes()
+        assert z.read("resources/ValveController.fmu") == Path(controller_path).read_bytes()
+        for case in CASES:
+            assert z.read(f"resources/{case}.ssv") == (SSV_DIR / f"{case}.ssv").read_bytes()
+    assert make_ssp.variant_names(cycle_ssp) == {
+        "SystemStructure.ssd": "empty_clean", **{f"{c}.ssd": c for c in CASES[1:]}}
+
+
+def test_loading_cycle_ssds_close_the_loop_by_the_standard(cycle_ssp, fmu_path, controller_path):
+    """Valid against the SSP 1.0 schemas; every connection joins an output of one
+    component to an input of the other, of the same type; every input connector
+    is driven by exactly one connection (no system connector, nothing a master
+    would drive with 0); the controller's command drives the conveyor's valve,
+    the conveyor's bed and lock the controller; the experiment is the controller's."""
+    from lxml import etree
+    from fmpy.ssp.ssd import validate_tree
+    fmus = {"ShellConveyor": fmu_variables(fmu_path), "ValveController": fmu_variables(controller_path)}
+    with zipfile.ZipFile(controller_path) as z:
+        experiment = ET.fromstring(z.read("modelDescription.xml")).find("DefaultExperiment")
+    with zipfile.ZipFile(cycle_ssp) as z:
+        ssds = {n: z.read(n) for n in z.namelist() if "/" not in n and n.endswith(".ssd")}
+    for fname, xml in ssds.items():
+        validate_tree(etree.fromstring(xml), "SystemStructureDescription.xsd")
+        root = ET.fromstring(xml)
+        system = root.find("ssd:System", NS)
+        assert system.find("ssd:Connectors", NS) is None, fname
+        kinds = {}
+        for comp in system.iterfind("ssd:Elements/ssd:Component", NS):
+            for c in comp.iterfind("ssd:Connectors/ssd:Connector", NS):
+                causality, typ, _start = fmus[comp.get("name")][c.get("name")]
+                assert c.get("kind") == causality and next(iter(c)).tag == f"{{{SSC_NS}}}{typ}", (fname, c.attrib)
+                kinds[(comp.get("name"), c.get("name"))] = (causality, typ)
+        links = [(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
+                 for c in system.iterfind("ssd:Connections/ssd:Connection", NS)]
+        assert sorted(links) == sorted([
+            ("ShellConveyor", "bed", "ValveController", "bed"),
+            ("ShellConveyor", "locked", "ValveController", "locked"),
+            ("ValveController", "valve_command", "ShellConveyor", "valve_command")]), fname
+        for se, sc, ee, ec in links:
+            assert se != ee and kinds[(se, sc)][0] == "output" and kinds[(ee, ec)][0] == "input", fname
+            assert kinds[(se, sc)][1] == kinds[(ee, ec)][1], (fname, sc, ec)
+        inputs = [k for k, (causality, _) in kinds.items() if causality == "input"]
+        assert sorted(inputs) == sorted((ee, ec) for _, _, ee, ec in links), fname
+        # The inputs left out keep their start values: the load case's F_N (bound), the unused bed request.
+        assert ("ShellConveyor", "F_N") not in kinds and ("ValveController", "bed_request") not in kinds
+        de = root.find("ssd:DefaultExperiment", NS)
+        assert float(de.get("startTime")) == float(experiment.get("startTime"))
+        assert float(de.get("stopTime")) == float(experiment.get("stopTime")) == 20.0
+        (binding,) = system.findall("ssd:Elements/ssd:Component[@name='ShellConveyor']"
+                                    "/ssd:ParameterBindings/ssd:ParameterBinding", NS)
+        assert binding.get("source") == f"resources/{root.get('name')}.ssv"
+        assert system.find("ssd:Elements/ssd:Component[@name='ValveController']/ssd:ParameterBindings", NS) is None
+
+
+def test_build_ssd_refuses_a_wrong_wiring(fmu_path, controller_path):
+    conveyor = make_ssp.Component("ShellConveyor", make_ssp.Fmu(fmu_path), make_ssp.CYCLE_OUTPUTS)
+    controller = make_ssp.Component("ValveController", make_ssp.Fmu(controller_path), make_ssp.CONTROLLER_OUTPUTS)
+    C = make_ssp.Connection
+    good = list(make_ssp.CYCLE_CONNECTIONS)
+    make_ssp.build_ssd("t", "", [conveyor, controller], good, {})
+    for wrong in (
+        C("ShellConveyor", "passes", "ValveController", "locked"),        # an Integer to a Boolean
+        C("ShellConveyor", "passes", "ValveController", "bed"),           # bed driven twice
+        C("ShellConveyor", "x_conv", "ValveController", "valve_command"), # ends at an output
+        C("ShellConveyor", "x_conv", "ValveController", "no_such_input"),
+    ):
+        with pytest.raises(SystemExit):
+            make_ssp.build_ssd("t", "", [conveyor, controller], good + [wrong], {})

@@ -14,7 +14,6 @@
 
 import math
 import shutil
-from pathlib import Path
 
 import pytest
 from fmpy import extract, read_model_description
@@ -23,8 +22,6 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                         fmi2CallbackLoggerTYPE, fmi2StepFinishedTYPE)
 from fmpy.validation import validate_fmu
 
-ROOT = Path(__file__).resolve().parents[2]
-CONTROLLER = ROOT / "dist" / "ValveController.fmu"
 H = 1e-3
 X_TOL = 1e-6
 # One roller pass indexes the conveyor by one bed pitch (the model's spec).
@@ -72,13 +69,6 @@ def start(slave, **values):
         slave.set(name, value)
     slave.fmu.enterInitializationMode()
     slave.fmu.exitInitializationMode()
-
-
-@pytest.fixture(scope="module")
-def controller_path():
-    if not CONTROLLER.is_file():
-        pytest.fail(f"{CONTROLLER} not found: build it with `bash scripts/build_fmu.sh`", pytrace=False)
-    return CONTROLLER
 
 
 def test_validates(controller_path):
