@@ -2,7 +2,7 @@
 # Builds both FMUs for every platform and the SSP files, and writes
 # dist/release/: ShellConveyor-<version>.fmu (FMI 2.0),
 # ShellConveyor-fmi3-<version>.fmu (FMI 3.0), <name>-<version>.ssp for each
-# dist/*.ssp, and SHA256SUMS (sha256sum format; check with
+# dist/*.ssp (at least ShellConveyor.ssp and LoadingCycle.ssp), and SHA256SUMS (sha256sum format; check with
 # `sha256sum -c SHA256SUMS` in that folder). <version> is Cargo.toml's, which
 # build.rs makes both model descriptions carry; the release refuses FMUs
 # that name another version or lack a platform.
@@ -48,11 +48,13 @@ check "$dist/ShellConveyor.fmu" binaries/linux64/ShellConveyor.so binaries/win64
 check "$dist/ShellConveyor-fmi3.fmu" binaries/x86_64-linux/ShellConveyor.so \
   binaries/x86_64-windows/ShellConveyor.dll binaries/aarch64-linux/ShellConveyor.so
 shopt -s nullglob
+for system in ShellConveyor LoadingCycle; do
+  if [ ! -f "$dist/$system.ssp" ]; then
+    echo "release.sh: no $system.ssp in $dist (scripts/make_ssp.py writes it)" >&2
+    exit 1
+  fi
+done
 ssps=("$dist"/*.ssp)
-if [ ${#ssps[@]} = 0 ]; then
-  echo "release.sh: no .ssp in $dist (scripts/make_ssp.py writes them)" >&2
-  exit 1
-fi
 rm -rf "$out"
 mkdir -p "$out"
 cp "$dist/ShellConveyor.fmu" "$out/ShellConveyor-$version.fmu"

@@ -5,7 +5,9 @@
 # (both directions, a pause, one bed by hand) through fmpy, writing CSV
 # results and PNG plots into out/, the FMI cross-check tree into
 # out/cross-check/, and dist/ShellConveyor.ssp with its four load cases, run
-# in libcosim (out/ssp/).
+# in libcosim (out/ssp/), and dist/LoadingCycle.ssp (the conveyor under the
+# valve controller FMU) run in libcosim beside the event-exact Python
+# controller, both in one figure (out/ssp/LoadingCycle_libcosim.png).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/build_fmu.sh "$@"
@@ -13,3 +15,5 @@ bash scripts/build_fmu.sh "$@"
 .venv/bin/python scripts/loading_cycle.py --fmu dist/ShellConveyor.fmu --out out
 .venv/bin/python scripts/cross_check.py --fmu dist/ShellConveyor.fmu --out out/cross-check
 .venv/bin/python scripts/make_ssp.py && .venv/bin/python scripts/run_ssp.py --engine libcosim --out out/ssp
+.venv/bin/python scripts/run_ssp.py --engine libcosim --ssp dist/LoadingCycle.ssp --case empty_clean full_dirty \
+  --compare-python --out out/ssp

@@ -83,13 +83,14 @@ def fake_fmu(path: Path, version: str, binaries: list) -> None:
             z.writestr(f"binaries/{b}", b"\0" * 64)
 
 
-def release(tmp_path: Path, version: str):
+def release(tmp_path: Path, version: str, systems=("ShellConveyor", "LoadingCycle")):
     dist = tmp_path / "dist"
     dist.mkdir()
     fake_fmu(dist / "ShellConveyor.fmu", version, ["linux64/ShellConveyor.so", "win64/ShellConveyor.dll"])
     fake_fmu(dist / "ShellConveyor-fmi3.fmu", version, ["x86_64-linux/ShellConveyor.so",
              "x86_64-windows/ShellConveyor.dll", "aarch64-linux/ShellConveyor.so"])
-    (dist / "ShellConveyor.ssp").write_bytes(b"ssp archive")
+    for system in systems:
+        (dist / f"{system}.ssp").write_bytes(f"{system} archive".encode())
     out = tmp_path / "release"
     run = subprocess.run(["bash", str(ROOT / "scripts" / "release.sh"), "--no-build", "--dist", str(dist),
                           "--out", str(out)], capture_output=True, text=True)
@@ -102,7 +103,8 @@ def test_release_names_files_by_version_and_sums_match(tmp_path):
     version = crate_version()
     run, out = release(tmp_path, version)
     assert run.returncode == 0, run.stderr
-    expected = {f"ShellConveyor-{version}.fmu", f"ShellConveyor-fmi3-{version}.fmu", f"ShellConveyor-{version}.ssp"}
+    expected = {f"ShellConveyor-{version}.fmu", f"ShellConveyor-fmi3-{version}.fmu", f"ShellConveyor-{version}.ssp",
+                f"LoadingCycle-{version}.ssp"}
     assert {f.name for f in out.iterdir()} == expected | {"SHA256SUMS"}
     lines = (out / "SHA256SUMS").read_text().splitlines()
     listed = {}
@@ -117,3 +119,8 @@ def test_release_names_files_by_version_and_sums_match(tmp_path):
 def test_release_refuses_an_fmu_of_another_version(tmp_path):
     run, out = release(tmp_path, "0.0.1")
     assert run.returncode != 0 and "0.0.1" in run.stderr and not out.exists()
+
+
+def test_release_refuses_a_missing_system(tmp_path):
+    run, out = release(tmp_path, crate_version(), systems=("ShellConveyor",))
+    assert run.returncode != 0 and "LoadingCycle.ssp" in run.stderr and not out.exists()
