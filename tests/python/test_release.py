@@ -30,7 +30,8 @@ def test_one_version_in_cargo_both_descriptions_and_the_changelog(fmu_path, fmu3
         assert md.version == version, path.name
         assert md.author == "The ShellConveyor FMU authors", path.name
         assert "The ShellConveyor FMU authors" in md.copyright and md.license.startswith("MIT"), path.name
-    first = re.search(r"^## (\S+)", (ROOT / "CHANGELOG.md").read_text(), re.M).group(1)
+    # Above the newest version the changes not yet released may stand under "## Unreleased".
+    first = re.search(r"^## (?!Unreleased$)(\S+)", (ROOT / "CHANGELOG.md").read_text(), re.M).group(1)
     assert first == version, "the changelog's newest entry is not this version"
 
 
