@@ -2,12 +2,13 @@
 # Builds the FMUs for every platform and the SSP files, and writes
 # dist/release/: ShellConveyor-<version>.fmu (FMI 2.0),
 # ShellConveyor-fmi3-<version>.fmu (FMI 3.0), <name>-<version>.ssp for each
-# dist/*.ssp, ValveController-<its version>.fmu, and SHA256SUMS (sha256sum
-# format; check with `sha256sum -c SHA256SUMS` in that folder). <version> is
-# Cargo.toml's, which build.rs makes both conveyor model descriptions carry;
-# the controller's is crates/valve-controller/Cargo.toml's, which its
-# build.rs makes its description carry. The release refuses FMUs that name
-# another version or lack a platform.
+# dist/*.ssp (at least ShellConveyor.ssp and LoadingCycle.ssp),
+# ValveController-<its version>.fmu, and SHA256SUMS (sha256sum format; check
+# with `sha256sum -c SHA256SUMS` in that folder). <version> is Cargo.toml's,
+# which build.rs makes both conveyor model descriptions carry; the
+# controller's is crates/valve-controller/Cargo.toml's, which its build.rs
+# makes its description carry. The release refuses FMUs that name another
+# version or lack a platform.
 #   --no-build   release what DIST already holds (default dist/)
 #   --dist DIR   where the FMUs and .ssp files are (default dist/)
 #   --out DIR    where the release goes (default DIST/release/)
@@ -54,11 +55,13 @@ check "$dist/ShellConveyor-fmi3.fmu" "$version" binaries/x86_64-linux/ShellConve
 check "$dist/ValveController.fmu" "$controller_version" binaries/linux64/ValveController.so \
   binaries/win64/ValveController.dll
 shopt -s nullglob
+for system in ShellConveyor LoadingCycle; do
+  if [ ! -f "$dist/$system.ssp" ]; then
+    echo "release.sh: no $system.ssp in $dist (scripts/make_ssp.py writes it)" >&2
+    exit 1
+  fi
+done
 ssps=("$dist"/*.ssp)
-if [ ${#ssps[@]} = 0 ]; then
-  echo "release.sh: no .ssp in $dist (scripts/make_ssp.py writes them)" >&2
-  exit 1
-fi
 rm -rf "$out"
 mkdir -p "$out"
 cp "$dist/ShellConveyor.fmu" "$out/ShellConveyor-$version.fmu"

@@ -41,7 +41,8 @@ def test_one_version_in_cargo_both_descriptions_and_the_changelog(fmu_path, fmu3
         assert md.version == version, path.name
         assert md.author == "The ShellConveyor FMU authors", path.name
         assert "The ShellConveyor FMU authors" in md.copyright and md.license.startswith("MIT"), path.name
-    first = re.search(r"^## (\S+)", (ROOT / "CHANGELOG.md").read_text(), re.M).group(1)
+    # Above the newest version the changes not yet released may stand under "## Unreleased".
+    first = re.search(r"^## (?!Unreleased$)(\S+)", (ROOT / "CHANGELOG.md").read_text(), re.M).group(1)
     assert first == version, "the changelog's newest entry is not this version"
 
 
@@ -103,14 +104,16 @@ def fake_fmu(path: Path, version: str, binaries: list) -> None:
 
 
 def release(tmp_path: Path, version: str, controller_version: str | None = None,
-            controller_binaries=("linux64/ValveController.so", "win64/ValveController.dll")):
+            controller_binaries=("linux64/ValveController.so", "win64/ValveController.dll"),
+            systems=("ShellConveyor", "LoadingCycle")):
     dist = tmp_path / "dist"
     dist.mkdir(parents=True)
     fake_fmu(dist / "ShellConveyor.fmu", version, ["linux64/ShellConveyor.so", "win64/ShellConveyor.dll"])
     fake_fmu(dist / "ShellConveyor-fmi3.fmu", version, ["x86_64-linux/ShellConveyor.so",
              "x86_64-windows/ShellConveyor.dll", "aarch64-linux/ShellConveyor.so"])
     fake_fmu(dist / "ValveController.fmu", controller_version or CONTROLLER_VERSION, list(controller_binaries))
-    (dist / "ShellConveyor.ssp").write_bytes(b"ssp archive")
+    for system in systems:
+        (dist / f"{system}.ssp").write_bytes(f"{system} archive".encode())
     out = tmp_path / "release"
     run = subprocess.run(["bash", str(ROOT / "scripts" / "release.sh"), "--no-build", "--dist", str(dist),
                           "--out", str(out)], capture_output=True, text=True)
@@ -124,7 +127,7 @@ def test_release_names_files_by_version_and_sums_match(tmp_path):
     run, out = release(tmp_path, version)
     assert run.returncode == 0, run.stderr
     expected = {f"ShellConveyor-{version}.fmu", f"ShellConveyor-fmi3-{version}.fmu", f"ShellConveyor-{version}.ssp",
-                f"ValveController-{CONTROLLER_VERSION}.fmu"}
+                f"LoadingCycle-{version}.ssp", f"ValveController-{CONTROLLER_VERSION}.fmu"}
     assert {f.name for f in out.iterdir()} == expected | {"SHA256SUMS"}
     lines = (out / "SHA256SUMS").read_text().splitlines()
     listed = {}
@@ -147,3 +150,8 @@ def test_release_refuses_a_controller_of_another_version_or_without_windows(tmp_
     assert not out.exists()
     run, out = release(tmp_path / "platform", crate_version(), controller_binaries=["linux64/ValveController.so"])
     assert run.returncode != 0 and "no binaries/win64/ValveController.dll" in run.stderr and not out.exists()
+
+
+def test_release_refuses_a_missing_system(tmp_path):
+    run, out = release(tmp_path, crate_version(), systems=("ShellConveyor",))
+    assert run.returncode != 0 and "LoadingCycle.ssp" in run.stderr and not out.exists()
