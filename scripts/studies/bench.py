@@ -6,7 +6,10 @@ communication steps 1e-3 and 1e-4 s, the runs per second per worker of
 sweep's Dask path with 1 and 2 local workers (wall time from submitting to
 the assembled table, the cluster already up), and the runner alone in one
 process, with the time a run spends inside the FMU's doStep and getters
-(the FMU's own time) against the whole run. With --runner python: the
+(the FMU's own time) against the whole run; each rate also as a share of
+the FMU's own rate, and the CPU-seconds per 1000 runs the study spends
+outside the runner processes (scheduler, client, workers), a figure that a
+loaded machine hardly moves. With --runner python: the
 earlier table at --step, every FMI call of a profiled serial run timed.
 Rates are medians of five repeats (the machine may be shared). Prints Markdown.
 """
@@ -14,6 +17,7 @@ Rates are medians of five repeats (the machine may be shared). Prints Markdown.
 from __future__ import annotations
 
 import os
+import resource
 import shutil
 import statistics
 import tempfile
@@ -57,7 +61,16 @@ def _median_time(work) -> float:
     return statistics.median(times)
 
 
-def _dask_rate(fmu, study, workers: int, runner: str = "python") -> float:
+def _cpu_seconds() -> tuple[float, float]:
+    """This process's CPU time and that of its children that ended (the runner processes)."""
+    me, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime, children.ru_utime + children.ru_stime
+
+
+def _dask_rate(fmu, study, workers: int, runner: str = "python") -> dict:
+    """Runs/s of the whole study, and its CPU-seconds per 1000 runs in the runner
+    processes and outside them (scheduler, client and nannies in this process,
+    the worker processes): unlike the rate, these hardly depend on other load."""
     from dask.distributed import Client
     cluster = local_cluster(workers)
     client = Client(cluster)
@@ -65,8 +78,16 @@ def _dask_rate(fmu, study, workers: int, runner: str = "python") -> float:
     try:
         client.run(load_fmu, fmu.data)  # every worker unpacks the FMU before the clock starts
         run_study(study, fmu, out, client=client, progress=False, runner=runner)  # warm-up
-        return len(study.runs) / _median_time(
+        before = _cpu_seconds(), client.run(_cpu_seconds)
+        rate = len(study.runs) / _median_time(
             lambda: run_study(study, fmu, out, client=client, progress=False, runner=runner))
+        after = _cpu_seconds(), client.run(_cpu_seconds)
+        per_1000 = 1000 / (REPEATS * len(study.runs))
+        main = after[0][0] - before[0][0]
+        in_workers = sum(after[1][w][0] - before[1][w][0] for w in after[1])
+        in_runners = sum(after[1][w][1] - before[1][w][1] for w in after[1])
+        return {"rate": rate, "main_cpu": main * per_1000, "worker_cpu": in_workers * per_1000,
+                "outside_cpu": (main + in_workers) * per_1000, "runner_cpu": in_runners * per_1000}
     finally:
         client.close()
         cluster.close()
@@ -96,7 +117,8 @@ def native_main(fmu) -> int:
     for dof, step in columns:
         study = _study(fmu, dof, step, NATIVE_RUNS[step])
         alone = _native_alone(fmu, study, binary)
-        alone["dask"] = {w: _dask_rate(fmu, study, w, "native") / w for w in (1, 2)}
+        alone["study"] = {w: _dask_rate(fmu, study, w, "native") for w in (1, 2)}
+        alone["dask"] = {w: alone["study"][w]["rate"] / w for w in (1, 2)}
         results[(dof, step)] = alone
     print(f"Machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the end; "
           f"paper scenario, 4 s, native runner; {NATIVE_RUNS[1e-3]} runs at step 1e-3 s, "
@@ -114,8 +136,26 @@ def native_main(fmu) -> int:
         ("FMU's own share of a run in the runner", lambda r: f"{r['in_fmi'] / r['runner']:.0%}"),
         ("1 worker's rate against the runner alone",
          lambda r: f"{r['dask'][1] / r['runs_per_s']:.0%}"),
+        ("1 worker against the FMU's own rate (1 / its time per run)",
+         lambda r: f"{r['dask'][1] * r['in_fmi'] / 1e3:.0%}"),
+        ("2 workers, per worker, against the FMU's own rate",
+         lambda r: f"{r['dask'][2] * r['in_fmi'] / 1e3:.0%}"),
+        ("CPU-s per 1000 runs outside the runner, 1 worker (this process: scheduler, "
+         "client; + worker)", lambda r: _cpu_cell(r["study"][1])),
+        ("CPU-s per 1000 runs outside the runner, 2 workers (this process; + workers)",
+         lambda r: _cpu_cell(r["study"][2])),
+        ("CPU-s per 1000 runs in the runner processes, 1 / 2 workers",
+         lambda r: f"{r['study'][1]['runner_cpu']:.3f} / {r['study'][2]['runner_cpu']:.3f}"),
     ])
+    print()
+    print("CPU-seconds are summed over the repeats of each measurement; the part outside "
+          "the runner is the study's own cost, which with one worker per core is taken "
+          "from the runs.")
     return 0
+
+
+def _cpu_cell(cpu: dict) -> str:
+    return f"{cpu['outside_cpu']:.3f} ({cpu['main_cpu']:.3f} + {cpu['worker_cpu']:.3f})"
 
 
 def _print_table(headers: list[str], cells: list, rows: list) -> None:
@@ -139,7 +179,7 @@ def main(fmu, args) -> int:
         study = _study(fmu, dof, step, N_RUNS)
         splits[dof] = _split(fmu, study)
         for workers in (1, 2):
-            rates[(dof, workers)] = _dask_rate(fmu, study, workers)
+            rates[(dof, workers)] = _dask_rate(fmu, study, workers)["rate"]
     _print_table(["dof 1", "dof 2"], [1, 2], [
         ("runs/s, Dask, 1 worker", lambda d: f"{rates[(d, 1)]:.1f}"),
         ("runs/s, Dask, 2 workers", lambda d: f"{rates[(d, 2)]:.1f}"),
