@@ -61,10 +61,14 @@ def binary_bytes() -> bytes:
 
 
 _installed: dict[str, str] = {}
+# The bytes last installed and their path (every task of a study gets the same object).
+_last: list = [None, None]
 
 
 def _install(data: bytes) -> str:
     """The binary from its bytes as an executable file, written at most once per process."""
+    if _last[0] is data:
+        return _last[1]
     key = hashlib.sha256(data).hexdigest()
     path = _installed.get(key)
     if path is None:
@@ -78,6 +82,7 @@ def _install(data: bytes) -> str:
             fh.write(data)
         os.chmod(path, stat.S_IRWXU)
         _installed[key] = path
+    _last[:] = [data, path]
     return path
 
 

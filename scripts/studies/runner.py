@@ -54,13 +54,21 @@ class LoadedFMU:
         shutil.rmtree(self.tmpdir, ignore_errors=True)
 
 
+# The bytes last asked for and their FMU: a worker hands every task of a
+# study the same scattered object, which then is not hashed again per task.
+_last: list = [None, None]
+
+
 def load_fmu(data: bytes) -> LoadedFMU:
     """The FMU from its bytes, unpacked at most once in this process."""
+    if _last[0] is data:
+        return _last[1]
     key = hashlib.sha256(data).hexdigest()
     fmu = _loaded.get(key)
     if fmu is None:
         fmu = _loaded[key] = LoadedFMU(data)
         atexit.register(fmu.close)
+    _last[:] = [data, fmu]
     return fmu
 
 
