@@ -11,6 +11,7 @@ task to another worker, so every row arrives.
 
 from __future__ import annotations
 
+import itertools
 import json
 import logging
 import math
@@ -201,12 +202,37 @@ def package_zip() -> Path:
     return path
 
 
+# Dask's own periodic work, which a study does not need, at rates that cost
+# (almost) nothing: with one worker per core every CPU-second the scheduler
+# and the workers spend is taken from the runs. Measured idle, 2 workers:
+# 0.10 CPU-s per second of the defaults (a profiler sampling every thread
+# each 10 ms, the event-loop tick each 20 ms, the memory monitor each 100 ms,
+# the system monitor, work stealing, the active memory manager) against 0.02.
+QUIET = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.admin.system-monitor.gil.enabled": False,
+    # Tasks are queued at the scheduler and given to a worker as it frees
+    # up, so there is nothing to steal.
+    "distributed.scheduler.work-stealing": False,
+    "distributed.scheduler.active-memory-manager.start": False,
+    "distributed.deploy.cluster-repr-interval": "10s",
+}
+
+
 def local_cluster(workers: int | None = None):
-    """A LocalCluster on loopback: one single-threaded worker process per core."""
+    """A LocalCluster on loopback: one single-threaded worker process per core,
+    with Dask's own periodic work slowed down (QUIET)."""
+    import dask
     from dask.distributed import LocalCluster
     n = workers or os.cpu_count() or 1
-    return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                        dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+    # The scheduler reads these when it starts; each worker process gets them
+    # from its nanny.
+    with dask.config.set(QUIET):
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
 
 
 RUNNERS = ("native", "python")
@@ -216,11 +242,27 @@ RUNNERS = ("native", "python")
 # under 2 % (measured, 2 workers, 2048 runs: 256 runs a task 991 runs/s per
 # worker, 1024 runs a task 1028).
 MAX_BATCH = {"native": 1024, "python": 32}
+# The smallest tasks, at the end of a study on several workers: a worker that
+# is done idles while another runs its last task, so the last tasks are short
+# (a native task of 64 runs about 60 ms), the first ones long.
+MIN_BATCH = {"native": 64, "python": 4}
 
 
-def default_batch_size(n_runs: int, n_workers: int, runner: str = "native") -> int:
-    """About four tasks per worker (balance, and room for a lost task), at most MAX_BATCH runs each."""
-    return max(1, min(MAX_BATCH[runner], math.ceil(n_runs / max(1, 4 * n_workers))))
+def default_batch_sizes(n_runs: int, n_workers: int, runner: str = "native") -> list[int]:
+    """Runs per task, in the order submitted. One worker: about four tasks (room
+    for a lost one), at most MAX_BATCH runs each. Several: each task about half
+    a worker's share of the runs still to be given out, at most MAX_BATCH, at
+    least MIN_BATCH (or the one-worker size, if smaller)."""
+    even = max(1, min(MAX_BATCH[runner], math.ceil(n_runs / (4 * max(1, n_workers)))))
+    if n_workers <= 1:
+        return [even] * (n_runs // even) + [n_runs % even] * (n_runs % even > 0)
+    smallest = min(MIN_BATCH[runner], even)
+    sizes, left = [], n_runs
+    while left > 0:
+        size = min(left, max(smallest, min(MAX_BATCH[runner], math.ceil(left / (2 * n_workers)))))
+        sizes.append(size)
+        left -= size
+    return sizes
 
 
 def batch_task(runner: str, fmu_data: bytes, runner_data: bytes | None):
@@ -294,8 +336,12 @@ def _run_on(client, study, fmu, schema, parts, todo, batch_size, progress, n_don
     from dask.distributed import as_completed
 
     n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-    size = batch_size or default_batch_size(len(todo), n_workers, runner)
-    batches = [todo[i:i + size] for i in range(0, len(todo), size)]
+    if batch_size:
+        batches = [todo[i:i + batch_size] for i in range(0, len(todo), batch_size)]
+    else:
+        starts = list(itertools.accumulate(default_batch_sizes(len(todo), n_workers, runner),
+                                           initial=0))
+        batches = [todo[a:b] for a, b in zip(starts, starts[1:])]
     data = client.scatter(fmu.data, broadcast=True, hash=False)
     exe = client.scatter(binary, broadcast=True, hash=False) if binary is not None else None
     task, args = batch_task(runner, data, exe)

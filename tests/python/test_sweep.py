@@ -20,7 +20,8 @@ import conveyor_cases as cc
 from studies import cli
 from studies.metrics import METRICS
 from studies.spec import StudyError, build_study, scenario_dict
-from studies.study import FMUFile, local_cluster, run_study, serial_rows
+from studies.study import (MAX_BATCH, MIN_BATCH, QUIET, FMUFile, default_batch_sizes,
+                           local_cluster, run_study, serial_rows)
 
 PAPER = scenario_dict("paper")
 # Empty and full conveyor: the mass and the guides' normal force move together.
@@ -80,6 +81,44 @@ def test_grid_on_two_workers_equals_serial_runs_bit_for_bit(client, fmu, tmp_pat
     ends = {(r["f"], r["m_conveyor"]): r["pass_end_s"] for r in table.to_pylist()}
     for m in (147.75, 591.0):
         assert ends[(0.05, m)] < ends[(0.4, m)] < ends[(0.7, m)]
+
+
+@pytest.mark.parametrize("n_runs, workers", [(4096, 2), (100_000, 2), (512, 2), (216, 3),
+                                              (6, 2), (1, 2), (4096, 1), (7, 1)])
+def test_default_tasks_cover_every_run_once_and_shrink_towards_the_end(n_runs, workers):
+    for runner in ("native", "python"):
+        sizes = default_batch_sizes(n_runs, workers, runner)
+        assert sum(sizes) == n_runs and all(s >= 1 for s in sizes)
+        assert max(sizes) <= MAX_BATCH[runner]
+        if workers == 1:
+            assert len(set(sizes[:-1])) <= 1 and sizes[-1] <= sizes[0]
+            assert len(sizes) >= min(4, n_runs) or sizes[0] == MAX_BATCH[runner]
+            continue
+        # Never larger than an earlier one (but the remainder); every worker gets work.
+        assert all(a >= b for a, b in zip(sizes, sizes[1:-1])), sizes
+        assert len(sizes) >= min(n_runs, workers)
+        # The last task of each worker is short: at most the smallest size, so the
+        # workers end within a short task of each other.
+        assert all(s <= max(MIN_BATCH[runner], math.ceil(n_runs / (4 * workers)))
+                   for s in sizes[-workers:]), sizes
+
+
+def test_default_tasks_on_two_workers_equal_serial_runs(client, fmu, tmp_path):
+    study = study_of(fmu, grid=["f=0.05:0.75:20", LOAD_AXIS], scenario=scenario_dict("paper", stop_time=1.0))
+    assert len(default_batch_sizes(len(study.runs), 2)) > 2
+    table = run_study(study, fmu, tmp_path, client=client, progress=False)
+    assert_rows_equal_serial(table, study, fmu)
+    assert len(list((tmp_path / "parts").glob("part-*.parquet"))) == len(
+        default_batch_sizes(len(study.runs), 2))
+
+
+def test_the_local_cluster_runs_quiet(client):
+    # Dask's profiler and monitors off or slowed, in the scheduler and every worker.
+    import dask
+    for name, value in QUIET.items():
+        if name.startswith("distributed.worker."):
+            assert set(client.run(dask.config.get, name).values()) == {value}, name
+    assert "stealing" not in client.run_on_scheduler(lambda dask_scheduler: list(dask_scheduler.extensions))
 
 
 def test_a_killed_worker_loses_no_rows(fmu, tmp_path):
