@@ -1,6 +1,6 @@
 """Running a study on Dask: batches of runs as tasks, results written as they arrive.
 
-Each finished batch is written at once to DIR/parts/ (one Parquet file per
+Each finished batch is written at once to DIR/parts/ (one Arrow IPC file per
 batch, written to a temporary name and renamed, so a part is whole or
 absent); DIR/sweep.parquet is assembled from the parts at the end. A rerun
 with resume=True reads the parts, checks that they belong to the same study
@@ -33,6 +33,11 @@ from .runner import run_batch
 from .spec import Study, StudyError
 
 PARTS = "parts"
+# A part is an Arrow IPC file: written and read back in a fraction of a
+# millisecond, where a Parquet file took 1 and 3.5 ms (16 parts in a study of
+# 4096 runs on two workers). Parts of another format (an earlier version's
+# .parquet) are not taken as done; a fresh start removes them.
+PART_GLOB = "part-*.arrow"
 STUDY_FILE = "study.json"
 TABLE = "sweep.parquet"
 
@@ -87,28 +92,37 @@ def csv_header(schema: pa.Schema) -> list[str]:
 
 
 def rows_to_table(rows: list[dict], study: Study, fmu: FMUFile, schema: pa.Schema) -> pa.Table:
-    columns = {name: [] for name in schema.names}
-    for row in rows:
-        values = study.runs[row["run"]]
-        for name in schema.names:
-            if name == "fmu_guid":
-                columns[name].append(fmu.guid)
-            elif name == "fmu_version":
-                columns[name].append(fmu.version)
-            elif name in row:
-                columns[name].append(row[name])
-            else:
-                columns[name].append(values[name])
+    """The rows a task returned (run, metrics, ok, error), with the run's inputs and the FMU's identity."""
+    constant = {"fmu_guid": fmu.guid, "fmu_version": fmu.version}
+    inputs = [study.runs[row["run"]] for row in rows]
+    columns = {}
+    for name in schema.names:
+        if name in constant:
+            columns[name] = [constant[name]] * len(rows)
+        elif name in METRICS or name in ("run", "ok", "error"):
+            columns[name] = [row[name] for row in rows]
+        else:
+            columns[name] = [values[name] for values in inputs]
     return pa.table({n: pa.array(columns[n], type=schema.field(n).type) for n in schema.names},
                     schema=schema)
 
 
 # --- parts on disk -------------------------------------------------------------
 
-def _write_atomic(table: pa.Table, path: Path) -> None:
+def _write_atomic(table: pa.Table, path: Path, write=pq.write_table) -> None:
     tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
-    pq.write_table(table, tmp)
+    write(table, tmp)
     os.replace(tmp, path)
+
+
+def _write_ipc(table: pa.Table, path: Path) -> None:
+    with pa.OSFile(str(path), "wb") as sink, pa.ipc.new_file(sink, table.schema) as writer:
+        writer.write_table(table)
+
+
+def read_part(path: Path) -> pa.Table:
+    with pa.OSFile(str(path)) as source:
+        return pa.ipc.open_file(source).read_all()
 
 
 def _prepare_parts(out: Path, fingerprint: str, resume: bool) -> tuple[Path, set]:
@@ -120,11 +134,11 @@ def _prepare_parts(out: Path, fingerprint: str, resume: bool) -> tuple[Path, set
             raise StudyError(f"--resume: {parts} holds the parts of a different study "
                              f"(other runs, scenario or FMU); start without --resume")
         done = set()
-        for f in sorted(parts.glob("part-*.parquet")):
-            done.update(pq.read_table(f, columns=["run"]).column("run").to_pylist())
+        for f in sorted(parts.glob(PART_GLOB)):
+            done.update(read_part(f).column("run").to_pylist())
         return parts, done
     if parts.is_dir():
-        for f in parts.glob("part-*.parquet"):
+        for f in parts.glob("part-*"):
             f.unlink()
     parts.mkdir(parents=True, exist_ok=True)
     marker.write_text(json.dumps({"fingerprint": fingerprint}))
@@ -133,8 +147,8 @@ def _prepare_parts(out: Path, fingerprint: str, resume: bool) -> tuple[Path, set
 
 def assemble(out: Path, schema: pa.Schema, n_runs: int, csv: bool = False) -> pa.Table:
     """DIR/sweep.parquet from the parts: one row per run, ordered by run."""
-    files = sorted((out / PARTS).glob("part-*.parquet"))
-    tables = [pq.read_table(f).cast(schema) for f in files]
+    files = sorted((out / PARTS).glob(PART_GLOB))
+    tables = [read_part(f).cast(schema) for f in files]
     table = pa.concat_tables(tables) if tables else schema.empty_table()
     table = table.sort_by("run")
     runs = table.column("run").to_pylist()
@@ -331,6 +345,22 @@ def run_study(study: Study, fmu: FMUFile, out: str | os.PathLike, client=None,
     return assemble(out, schema, len(study.runs), csv=csv)
 
 
+class Runs:
+    """A task's runs, (run index, values) pairs, as one opaque argument: Dask
+    walks a plain list of up to 1024 pairs and their dicts in search of keys
+    of other tasks (most of the client's CPU time per task)."""
+
+    __slots__ = ("runs",)
+
+    def __init__(self, runs: list[tuple[int, dict]]):
+        self.runs = runs
+
+
+def _run_batch_of(task, *args):
+    *leading, runs, scenario = args
+    return task(*leading, runs.runs, scenario)
+
+
 def _run_on(client, study, fmu, schema, parts, todo, batch_size, progress, n_done, on_part,
             runner, binary):
     from dask.distributed import as_completed
@@ -347,8 +377,8 @@ def _run_on(client, study, fmu, schema, parts, todo, batch_size, progress, n_don
     task, args = batch_task(runner, data, exe)
     tag = uuid.uuid4().hex[:8]
     futures = [
-        client.submit(task, *args, [(i, study.runs[i]) for i in batch], study.scenario,
-                      key=f"study-batch-{tag}-{k}", retries=2, pure=False)
+        client.submit(_run_batch_of, task, *args, Runs([(i, study.runs[i]) for i in batch]),
+                      study.scenario, key=f"study-batch-{tag}-{k}", retries=2, pure=False)
         for k, batch in enumerate(batches)
     ]
     bar = Progress(len(study.runs), n_done, enabled=progress)
@@ -357,7 +387,8 @@ def _run_on(client, study, fmu, schema, parts, todo, batch_size, progress, n_don
         result = future.result()
         rows = result["rows"]
         table = rows_to_table(rows, study, fmu, schema)
-        _write_atomic(table, parts / f"part-{tag}-{future.key.rsplit('-', 1)[1]:0>6}.parquet")
+        _write_atomic(table, parts / f"part-{tag}-{future.key.rsplit('-', 1)[1]:0>6}.arrow",
+                      _write_ipc)
         written += 1
         bar.update(len(rows), failed=sum(not r["ok"] for r in rows))
         if on_part is not None:

@@ -20,7 +20,7 @@ import conveyor_cases as cc
 from studies import cli
 from studies.metrics import METRICS
 from studies.spec import StudyError, build_study, scenario_dict
-from studies.study import (MAX_BATCH, MIN_BATCH, QUIET, FMUFile, default_batch_sizes,
+from studies.study import (MAX_BATCH, MIN_BATCH, PART_GLOB, QUIET, FMUFile, default_batch_sizes,
                            local_cluster, run_study, serial_rows)
 
 PAPER = scenario_dict("paper")
@@ -108,7 +108,7 @@ def test_default_tasks_on_two_workers_equal_serial_runs(client, fmu, tmp_path):
     assert len(default_batch_sizes(len(study.runs), 2)) > 2
     table = run_study(study, fmu, tmp_path, client=client, progress=False)
     assert_rows_equal_serial(table, study, fmu)
-    assert len(list((tmp_path / "parts").glob("part-*.parquet"))) == len(
+    assert len(list((tmp_path / "parts").glob(PART_GLOB))) == len(
         default_batch_sizes(len(study.runs), 2))
 
 
@@ -150,7 +150,7 @@ def test_a_killed_worker_loses_no_rows(fmu, tmp_path):
 def test_resume_runs_only_the_missing_rows(client, fmu, tmp_path):
     study = study_of(fmu, grid=["f=0.1,0.5", LOAD_AXIS])
     first = run_study(study, fmu, tmp_path, client=client, batch_size=1, progress=False)
-    parts = sorted((tmp_path / "parts").glob("part-*.parquet"))
+    parts = sorted((tmp_path / "parts").glob(PART_GLOB))
     assert len(parts) == 4
     kept = {p: p.stat().st_mtime_ns for p in parts[1:]}
     parts[0].unlink()
@@ -158,7 +158,7 @@ def test_resume_runs_only_the_missing_rows(client, fmu, tmp_path):
     again = run_study(study, fmu, tmp_path, client=client, batch_size=1, resume=True, progress=False)
     assert again.equals(first)
     assert all(p.stat().st_mtime_ns == t for p, t in kept.items()), "kept parts were rewritten"
-    assert len(list((tmp_path / "parts").glob("part-*.parquet"))) == 4
+    assert len(list((tmp_path / "parts").glob(PART_GLOB))) == 4
     # Another study's parts are not taken for this one's.
     other = study_of(fmu, grid=["f=0.1,0.6", LOAD_AXIS])
     with pytest.raises(StudyError, match="different study"):
