@@ -228,8 +228,12 @@ QUIET = {
     "distributed.worker.memory.monitor-interval": "1s",
     "distributed.admin.system-monitor.interval": "2s",
     "distributed.admin.system-monitor.gil.enabled": False,
-    # Tasks are queued at the scheduler and given to a worker as it frees
-    # up, so there is nothing to steal.
+    # A task goes to a worker when it is free, not ahead (by default a
+    # single-threaded worker holds a second task): the shrinking tasks then
+    # land where they balance (default_batch_sizes), and with no task
+    # waiting on a busy worker there is nothing to steal. Held ahead, a
+    # 256-run task kept one worker busy 0.2-0.3 s after the other ran dry.
+    "distributed.scheduler.worker-saturation": 1.0,
     "distributed.scheduler.work-stealing": False,
     "distributed.scheduler.active-memory-manager.start": False,
     "distributed.deploy.cluster-repr-interval": "10s",
@@ -264,16 +268,20 @@ MIN_BATCH = {"native": 64, "python": 4}
 
 def default_batch_sizes(n_runs: int, n_workers: int, runner: str = "native") -> list[int]:
     """Runs per task, in the order submitted. One worker: about four tasks (room
-    for a lost one), at most MAX_BATCH runs each. Several: each task about half
-    a worker's share of the runs still to be given out, at most MAX_BATCH, at
-    least MIN_BATCH (or the one-worker size, if smaller)."""
+    for a lost one), at most MAX_BATCH runs each. Several (guided
+    self-scheduling): each task a worker's share of the runs still to be
+    given out, at most MAX_BATCH, at least MIN_BATCH (or the one-worker size,
+    if smaller); the shares halve towards the end, so a worker that took a
+    large task meets the others' run of small ones, in about as many tasks as
+    equal sizes would take (each costs about 10 ms of CPU in the client and
+    the worker)."""
     even = max(1, min(MAX_BATCH[runner], math.ceil(n_runs / (4 * max(1, n_workers)))))
     if n_workers <= 1:
         return [even] * (n_runs // even) + [n_runs % even] * (n_runs % even > 0)
     smallest = min(MIN_BATCH[runner], even)
     sizes, left = [], n_runs
     while left > 0:
-        size = min(left, max(smallest, min(MAX_BATCH[runner], math.ceil(left / (2 * n_workers)))))
+        size = min(left, max(smallest, min(MAX_BATCH[runner], math.ceil(left / n_workers))))
         sizes.append(size)
         left -= size
     return sizes
