@@ -34,7 +34,7 @@ from .spec import Study, StudyError
 
 PARTS = "parts"
 # A part is an Arrow IPC file: written and read back in a fraction of a
-# millisecond, where a Parquet file took 1 and 3.5 ms (16 parts in a study of
+# millisecond, where a Parquet file took 1 and 3.5 ms (8 parts in a study of
 # 4096 runs on two workers). Parts of another format (an earlier version's
 # .parquet) are not taken as done; a fresh start removes them.
 PART_GLOB = "part-*.arrow"
@@ -365,6 +365,7 @@ class Runs:
 
 
 def _run_batch_of(task, *args):
+    """On the worker: the runner's task function with the runs unwrapped."""
     *leading, runs, scenario = args
     return task(*leading, runs.runs, scenario)
 
