@@ -119,6 +119,8 @@ def test_the_local_cluster_runs_quiet(client):
         if name.startswith("distributed.worker."):
             assert set(client.run(dask.config.get, name).values()) == {value}, name
     assert "stealing" not in client.run_on_scheduler(lambda dask_scheduler: list(dask_scheduler.extensions))
+    # No task held ahead on a busy worker.
+    assert client.run_on_scheduler(lambda dask_scheduler: dask_scheduler.WORKER_SATURATION) == 1.0
 
 
 def test_a_killed_worker_loses_no_rows(fmu, tmp_path):
