@@ -1,6 +1,6 @@
 """Running a study on Dask: batches of runs as tasks, results written as they arrive.
 
-Each finished batch is written at once to DIR/parts/ (one Parquet file per
+Each finished batch is written at once to DIR/parts/ (one Arrow IPC file per
 batch, written to a temporary name and renamed, so a part is whole or
 absent); DIR/sweep.parquet is assembled from the parts at the end. A rerun
 with resume=True reads the parts, checks that they belong to the same study
@@ -11,6 +11,7 @@ task to another worker, so every row arrives.
 
 from __future__ import annotations
 
+import itertools
 import json
 import logging
 import math
@@ -32,6 +33,11 @@ from .runner import run_batch
 from .spec import Study, StudyError
 
 PARTS = "parts"
+# A part is an Arrow IPC file: written and read back in a fraction of a
+# millisecond, where a Parquet file took 1 and 3.5 ms (8 parts in a study of
+# 4096 runs on two workers). Parts of another format (an earlier version's
+# .parquet) are not taken as done; a fresh start removes them.
+PART_GLOB = "part-*.arrow"
 STUDY_FILE = "study.json"
 TABLE = "sweep.parquet"
 
@@ -86,28 +92,37 @@ def csv_header(schema: pa.Schema) -> list[str]:
 
 
 def rows_to_table(rows: list[dict], study: Study, fmu: FMUFile, schema: pa.Schema) -> pa.Table:
-    columns = {name: [] for name in schema.names}
-    for row in rows:
-        values = study.runs[row["run"]]
-        for name in schema.names:
-            if name == "fmu_guid":
-                columns[name].append(fmu.guid)
-            elif name == "fmu_version":
-                columns[name].append(fmu.version)
-            elif name in row:
-                columns[name].append(row[name])
-            else:
-                columns[name].append(values[name])
+    """The rows a task returned (run, metrics, ok, error), with the run's inputs and the FMU's identity."""
+    constant = {"fmu_guid": fmu.guid, "fmu_version": fmu.version}
+    inputs = [study.runs[row["run"]] for row in rows]
+    columns = {}
+    for name in schema.names:
+        if name in constant:
+            columns[name] = [constant[name]] * len(rows)
+        elif name in METRICS or name in ("run", "ok", "error"):
+            columns[name] = [row[name] for row in rows]
+        else:
+            columns[name] = [values[name] for values in inputs]
     return pa.table({n: pa.array(columns[n], type=schema.field(n).type) for n in schema.names},
                     schema=schema)
 
 
 # --- parts on disk -------------------------------------------------------------
 
-def _write_atomic(table: pa.Table, path: Path) -> None:
+def _write_atomic(table: pa.Table, path: Path, write=pq.write_table) -> None:
     tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
-    pq.write_table(table, tmp)
+    write(table, tmp)
     os.replace(tmp, path)
+
+
+def _write_ipc(table: pa.Table, path: Path) -> None:
+    with pa.OSFile(str(path), "wb") as sink, pa.ipc.new_file(sink, table.schema) as writer:
+        writer.write_table(table)
+
+
+def read_part(path: Path) -> pa.Table:
+    with pa.OSFile(str(path)) as source:
+        return pa.ipc.open_file(source).read_all()
 
 
 def _prepare_parts(out: Path, fingerprint: str, resume: bool) -> tuple[Path, set]:
@@ -119,11 +134,11 @@ def _prepare_parts(out: Path, fingerprint: str, resume: bool) -> tuple[Path, set
             raise StudyError(f"--resume: {parts} holds the parts of a different study "
                              f"(other runs, scenario or FMU); start without --resume")
         done = set()
-        for f in sorted(parts.glob("part-*.parquet")):
-            done.update(pq.read_table(f, columns=["run"]).column("run").to_pylist())
+        for f in sorted(parts.glob(PART_GLOB)):
+            done.update(read_part(f).column("run").to_pylist())
         return parts, done
     if parts.is_dir():
-        for f in parts.glob("part-*.parquet"):
+        for f in parts.glob("part-*"):
             f.unlink()
     parts.mkdir(parents=True, exist_ok=True)
     marker.write_text(json.dumps({"fingerprint": fingerprint}))
@@ -132,8 +147,8 @@ def _prepare_parts(out: Path, fingerprint: str, resume: bool) -> tuple[Path, set
 
 def assemble(out: Path, schema: pa.Schema, n_runs: int, csv: bool = False) -> pa.Table:
     """DIR/sweep.parquet from the parts: one row per run, ordered by run."""
-    files = sorted((out / PARTS).glob("part-*.parquet"))
-    tables = [pq.read_table(f).cast(schema) for f in files]
+    files = sorted((out / PARTS).glob(PART_GLOB))
+    tables = [read_part(f).cast(schema) for f in files]
     table = pa.concat_tables(tables) if tables else schema.empty_table()
     table = table.sort_by("run")
     runs = table.column("run").to_pylist()
@@ -201,12 +216,41 @@ def package_zip() -> Path:
     return path
 
 
+# Dask's own periodic work, which a study does not need, at rates that cost
+# (almost) nothing: with one worker per core every CPU-second the scheduler
+# and the workers spend is taken from the runs. Measured idle, 2 workers:
+# 0.10 CPU-s per second of the defaults (a profiler sampling every thread
+# each 10 ms, the event-loop tick each 20 ms, the memory monitor each 100 ms,
+# the system monitor, work stealing, the active memory manager) against 0.02.
+QUIET = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.admin.system-monitor.gil.enabled": False,
+    # A task goes to a worker when it is free, not ahead (by default a
+    # single-threaded worker holds a second task): the shrinking tasks then
+    # land where they balance (default_batch_sizes), and with no task
+    # waiting on a busy worker there is nothing to steal. Held ahead, a
+    # 256-run task kept one worker busy 0.2-0.3 s after the other ran dry.
+    "distributed.scheduler.worker-saturation": 1.0,
+    "distributed.scheduler.work-stealing": False,
+    "distributed.scheduler.active-memory-manager.start": False,
+    "distributed.deploy.cluster-repr-interval": "10s",
+}
+
+
 def local_cluster(workers: int | None = None):
-    """A LocalCluster on loopback: one single-threaded worker process per core."""
+    """A LocalCluster on loopback: one single-threaded worker process per core,
+    with Dask's own periodic work slowed down (QUIET)."""
+    import dask
     from dask.distributed import LocalCluster
     n = workers or os.cpu_count() or 1
-    return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                        dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+    # The scheduler reads these when it starts; each worker process gets them
+    # from its nanny.
+    with dask.config.set(QUIET):
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
 
 
 RUNNERS = ("native", "python")
@@ -216,11 +260,31 @@ RUNNERS = ("native", "python")
 # under 2 % (measured, 2 workers, 2048 runs: 256 runs a task 991 runs/s per
 # worker, 1024 runs a task 1028).
 MAX_BATCH = {"native": 1024, "python": 32}
+# The smallest tasks, at the end of a study on several workers: a worker that
+# is done idles while another runs its last task, so the last tasks are short
+# (a native task of 64 runs about 60 ms), the first ones long.
+MIN_BATCH = {"native": 64, "python": 4}
 
 
-def default_batch_size(n_runs: int, n_workers: int, runner: str = "native") -> int:
-    """About four tasks per worker (balance, and room for a lost task), at most MAX_BATCH runs each."""
-    return max(1, min(MAX_BATCH[runner], math.ceil(n_runs / max(1, 4 * n_workers))))
+def default_batch_sizes(n_runs: int, n_workers: int, runner: str = "native") -> list[int]:
+    """Runs per task, in the order submitted. One worker: about four tasks (room
+    for a lost one), at most MAX_BATCH runs each. Several (guided
+    self-scheduling): each task a worker's share of the runs still to be
+    given out, at most MAX_BATCH, at least MIN_BATCH (or the one-worker size,
+    if smaller); the shares halve towards the end, so a worker that took a
+    large task meets the others' run of small ones, in about as many tasks as
+    equal sizes would take (each costs about 10 ms of CPU in the client and
+    the worker)."""
+    even = max(1, min(MAX_BATCH[runner], math.ceil(n_runs / (4 * max(1, n_workers)))))
+    if n_workers <= 1:
+        return [even] * (n_runs // even) + [n_runs % even] * (n_runs % even > 0)
+    smallest = min(MIN_BATCH[runner], even)
+    sizes, left = [], n_runs
+    while left > 0:
+        size = min(left, max(smallest, min(MAX_BATCH[runner], math.ceil(left / n_workers))))
+        sizes.append(size)
+        left -= size
+    return sizes
 
 
 def batch_task(runner: str, fmu_data: bytes, runner_data: bytes | None):
@@ -289,20 +353,41 @@ def run_study(study: Study, fmu: FMUFile, out: str | os.PathLike, client=None,
     return assemble(out, schema, len(study.runs), csv=csv)
 
 
+class Runs:
+    """A task's runs, (run index, values) pairs, as one opaque argument: Dask
+    walks a plain list of up to 1024 pairs and their dicts in search of keys
+    of other tasks (most of the client's CPU time per task)."""
+
+    __slots__ = ("runs",)
+
+    def __init__(self, runs: list[tuple[int, dict]]):
+        self.runs = runs
+
+
+def _run_batch_of(task, *args):
+    """On the worker: the runner's task function with the runs unwrapped."""
+    *leading, runs, scenario = args
+    return task(*leading, runs.runs, scenario)
+
+
 def _run_on(client, study, fmu, schema, parts, todo, batch_size, progress, n_done, on_part,
             runner, binary):
     from dask.distributed import as_completed
 
     n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-    size = batch_size or default_batch_size(len(todo), n_workers, runner)
-    batches = [todo[i:i + size] for i in range(0, len(todo), size)]
+    if batch_size:
+        batches = [todo[i:i + batch_size] for i in range(0, len(todo), batch_size)]
+    else:
+        starts = list(itertools.accumulate(default_batch_sizes(len(todo), n_workers, runner),
+                                           initial=0))
+        batches = [todo[a:b] for a, b in zip(starts, starts[1:])]
     data = client.scatter(fmu.data, broadcast=True, hash=False)
     exe = client.scatter(binary, broadcast=True, hash=False) if binary is not None else None
     task, args = batch_task(runner, data, exe)
     tag = uuid.uuid4().hex[:8]
     futures = [
-        client.submit(task, *args, [(i, study.runs[i]) for i in batch], study.scenario,
-                      key=f"study-batch-{tag}-{k}", retries=2, pure=False)
+        client.submit(_run_batch_of, task, *args, Runs([(i, study.runs[i]) for i in batch]),
+                      study.scenario, key=f"study-batch-{tag}-{k}", retries=2, pure=False)
         for k, batch in enumerate(batches)
     ]
     bar = Progress(len(study.runs), n_done, enabled=progress)
@@ -311,7 +396,8 @@ def _run_on(client, study, fmu, schema, parts, todo, batch_size, progress, n_don
         result = future.result()
         rows = result["rows"]
         table = rows_to_table(rows, study, fmu, schema)
-        _write_atomic(table, parts / f"part-{tag}-{future.key.rsplit('-', 1)[1]:0>6}.parquet")
+        _write_atomic(table, parts / f"part-{tag}-{future.key.rsplit('-', 1)[1]:0>6}.arrow",
+                      _write_ipc)
         written += 1
         bar.update(len(rows), failed=sum(not r["ok"] for r in rows))
         if on_part is not None:
