@@ -9,9 +9,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 use std::{env, fs, path::PathBuf};
 
-use fmu_shell::build::attributes;
-use quick_xml::events::Event;
-use quick_xml::Reader;
+use fmu_shell::build::{variable_row, walk, Item};
 
 const SOURCE: &str = "modelDescription/modelDescription.xml";
 
@@ -65,33 +63,27 @@ struct Description {
 }
 
 fn parse(text: &str) -> Description {
-    let mut reader = Reader::from_str(text);
     let mut description = Description::default();
     let mut current_unit: Option<String> = None;
     let mut in_outputs = false;
     let mut in_initial_unknowns = false;
     let mut in_derivatives = false;
-    loop {
-        let event = reader.read_event().expect("malformed XML");
-        let (element, is_empty) = match &event {
-            Event::Start(element) => (element, false),
-            Event::Empty(element) => (element, true),
-            Event::End(end) => {
-                match end.name().as_ref() {
+    walk(text, |item| {
+        let (element, attrs, is_empty) = match item {
+            Item::Element { name, attrs, empty } => (name, attrs, empty),
+            Item::End(end) => {
+                match end {
                     "Unit" => current_unit = None,
                     "Outputs" => in_outputs = false,
                     "InitialUnknowns" => in_initial_unknowns = false,
                     "Derivatives" => in_derivatives = false,
                     _ => {}
                 }
-                continue;
+                return;
             }
-            Event::Eof => break,
-            _ => continue,
         };
-        let attrs = attributes(element);
         let attr = |key: &str| attrs.get(key).cloned();
-        match element.name().as_ref() {
+        match element {
             "fmiModelDescription" => {
                 assert_eq!(attr("fmiVersion").as_deref(), Some("2.0"), "fmiVersion must be 2.0");
                 description.guid = attr("guid").expect("guid missing");
@@ -173,7 +165,7 @@ fn parse(text: &str) -> Description {
             }
             _ => {}
         }
-    }
+    });
     let section = |tag: &str| -> String {
         let start = text.find(&format!("<{tag}")).unwrap_or_else(|| panic!("no {tag}"));
         let closing = format!("</{tag}>");
@@ -480,6 +472,21 @@ fn generate(description: &Description) -> String {
             unit = variable.unit.clone().unwrap_or_default(),
         )
         .unwrap();
+    }
+    writeln!(w, "];").unwrap();
+    writeln!(w, "/// The same rows as the shell reads them, in the same order.").unwrap();
+    writeln!(w, "pub const TABLE: [Variable; {}] = [", description.variables.len()).unwrap();
+    for variable in &description.variables {
+        let unit = variable.unit.clone().unwrap_or_default();
+        let row = variable_row(
+            &variable.name,
+            variable.vr,
+            &variable.kind,
+            &variable.causality,
+            &variable.variability,
+            &unit,
+        );
+        writeln!(w, "    {row}").unwrap();
     }
     writeln!(w, "];").unwrap();
     writeln!(w, "impl Var {{").unwrap();

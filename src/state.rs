@@ -1,18 +1,18 @@
-//! Serialized FMU states: a versioned header naming this model, the
-//! parameters, the instance's state and the integrator's (lookahead
-//! included), and a checksum. Reading checks all of it before anything is
-//! handed back, so a bad byte string can never half-set an instance.
+//! The conveyor's body of a serialized FMU state, inside the shell's
+//! envelope (a versioned header naming this model, the instance's fields,
+//! a checksum): the parameters, the inputs, and the integrator's state
+//! (lookahead included) or the Model Exchange state. Reading checks all of
+//! it before anything is handed back, so a bad byte string can never
+//! half-set an instance.
 
-use crate::hybrid::States;
-use crate::hybrid::{Hybrid, NX};
+use crate::engine::Conveyor;
+use crate::hybrid::{Hybrid, States, NX};
 use crate::model::{Dof, Inputs, Params, Plant};
-use crate::simulation::Simulation;
-use crate::simulation::{decode_mode, encode_mode};
-use crate::variables::GUID;
-use fmu_shell::codec::{checksum, DecodeError, Reader, Writer};
-use fmu_shell::{Interface, Phase, Standard};
+use crate::simulation::{decode_mode, encode_mode, Simulation};
+use fmu_shell::codec::{DecodeError, Reader, Writer};
+use fmu_shell::engine::Envelope;
+use fmu_shell::Interface;
 
-const MAGIC: &[u8; 8] = b"ShConvSt";
 /// Raise when the layout or the meaning of a field changes; older states
 /// are then refused by name.
 /// Version 2: the continuous inputs (valve_command in [−1, 1], pG_mean,
@@ -20,7 +20,8 @@ const MAGIC: &[u8; 8] = b"ShConvSt";
 /// and the Model Exchange state. Version 4: the standard (FMI 2.0 or 3.0) and
 /// the simulation's last event time. Version 5: the rigid model's dense
 /// output as Tsitouras' polynomial in θ (Dormand–Prince's form before).
-pub const FORMAT_VERSION: u64 = 6;
+/// Version 7: the body inside the shell's envelope.
+pub const FORMAT_VERSION: u64 = 7;
 
 /// A Model Exchange instance after initialization: the model with its
 /// discrete state, the time and the continuous states the importer set.
@@ -29,34 +30,6 @@ pub struct Exchange {
     pub hybrid: Hybrid,
     pub t: f64,
     pub x: States,
-}
-
-/// Everything an FMU state holds: all of the instance but its name,
-/// callbacks and logging switches.
-#[derive(Clone, Copy, Debug)]
-pub struct Snapshot {
-    pub standard: Standard,
-    pub interface: Interface,
-    pub phase: Phase,
-    pub params: Params,
-    pub dof: i32,
-    /// The inputs as last set (the valve command clamped).
-    pub inputs: Inputs,
-    pub clamp_warned: bool,
-    pub tolerance: f64,
-    pub start_time: f64,
-    pub stop_time: Option<f64>,
-    pub last_successful_time: f64,
-    pub simulation: Option<Simulation>,
-    pub exchange: Option<Exchange>,
-}
-
-/// A snapshot on its way to or from bytes.
-#[derive(Clone, Copy, Debug)]
-pub struct SavedState(pub Snapshot);
-
-fn phase_code(phase: Phase) -> i64 {
-    phase as i64
 }
 
 fn encode_params(w: &mut Writer, p: &Params) {
@@ -151,79 +124,29 @@ fn decode_params(r: &mut Reader) -> Result<Params, DecodeError> {
     })
 }
 
-pub fn encode(state: &SavedState) -> Vec<u8> {
-    let s = &state.0;
-    let mut w = Writer::default();
-    w.raw(MAGIC);
-    w.u64(FORMAT_VERSION);
-    w.u64(GUID.len() as u64);
-    w.raw(GUID.as_bytes());
-    w.i64(match s.standard {
-        Standard::Fmi2 => 2,
-        Standard::Fmi3 => 3,
-    });
-    w.i64(match s.interface {
-        Interface::CoSimulation => 0,
-        Interface::ModelExchange => 1,
-    });
-    w.i64(phase_code(s.phase));
-    w.i64(i64::from(s.dof));
-    encode_params(&mut w, &s.params);
-    let i = &s.inputs;
+/// The engine's body inside the shell's envelope (which holds the
+/// standard, interface, phase, tolerance and times).
+pub fn encode(c: &Conveyor, w: &mut Writer) {
+    w.i64(i64::from(c.dof));
+    encode_params(w, &c.params);
+    let i = &c.inputs;
     w.f64s(&[i.valve_command, i.pg_mean, i.q_g_max, i.m_hand, i.f_n]);
-    w.f64s(&[s.tolerance, s.start_time, s.last_successful_time]);
-    w.bool(s.clamp_warned);
-    w.bool(s.stop_time.is_some());
-    w.f64(s.stop_time.unwrap_or(0.0));
-    w.bool(s.simulation.is_some());
-    if let Some(simulation) = &s.simulation {
-        simulation.encode(&mut w);
+    w.bool(c.clamp_warned);
+    w.bool(c.simulation.is_some());
+    if let Some(simulation) = &c.simulation {
+        simulation.encode(w);
     }
-    w.bool(s.exchange.is_some());
-    if let Some(exchange) = &s.exchange {
+    w.bool(c.exchange.is_some());
+    if let Some(exchange) = &c.exchange {
         w.f64(exchange.t);
         w.f64s(&exchange.x);
-        encode_mode(&mut w, exchange.hybrid.mode());
+        encode_mode(w, exchange.hybrid.mode());
     }
-    let sum = checksum(&w.bytes);
-    w.u64(sum);
-    w.bytes
 }
 
-pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
-    if bytes.len() < MAGIC.len() + 16 || &bytes[..MAGIC.len()] != MAGIC {
-        return Err("not a state of this FMU (wrong magic bytes)".into());
-    }
-    let (body, tail) = bytes.split_at(bytes.len() - 8);
-    let mut r = Reader::new(body);
-    r.raw(MAGIC.len())?;
-    let version = r.u64()?;
-    if version != FORMAT_VERSION {
-        return Err(format!(
-            "format version {version}, this FMU reads version {FORMAT_VERSION} only (states of other versions of the FMU cannot be restored)"
-        ));
-    }
-    let guid_len = r.u64()?;
-    if guid_len != GUID.len() as u64 || r.raw(GUID.len())? != GUID.as_bytes() {
-        return Err("the state belongs to another model (GUID differs)".into());
-    }
-    let stored_sum = u64::from_le_bytes(tail.try_into().expect("8 bytes"));
-    if checksum(body) != stored_sum {
-        return Err("checksum mismatch: the bytes are truncated or corrupted".into());
-    }
-    let standard = match r.i64()? {
-        2 => Standard::Fmi2,
-        3 => Standard::Fmi3,
-        code => return Err(format!("unknown standard {code}")),
-    };
-    let interface = match r.i64()? {
-        0 => Interface::CoSimulation,
-        1 => Interface::ModelExchange,
-        code => return Err(format!("unknown interface {code}")),
-    };
-    let phase = Phase::saved(r.i64()?)?;
+pub fn decode(r: &mut Reader, envelope: &Envelope) -> Result<Conveyor, DecodeError> {
     let dof = i32::try_from(r.i64()?).map_err(|_| "dof out of range".to_string())?;
-    let params = decode_params(&mut r)?;
+    let params = decode_params(r)?;
     let inputs = Inputs {
         valve_command: r.finite("valve_command")?,
         pg_mean: r.finite("pG_mean")?,
@@ -231,15 +154,7 @@ pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
         m_hand: r.finite("M_hand")?,
         f_n: r.finite("F_N")?,
     };
-    let tolerance = r.finite("tolerance")?;
-    let start_time = r.finite("start time")?;
-    let last_successful_time = r.finite("last successful time")?;
     let clamp_warned = r.bool()?;
-    let has_stop = r.bool()?;
-    let stop = r.finite("stop time")?;
-    if !(tolerance > 0.0 && tolerance < 1.0) {
-        return Err("tolerance out of range".into());
-    }
     let plant = || -> Result<Plant, DecodeError> {
         let dof = match dof {
             1 => Dof::One,
@@ -248,7 +163,7 @@ pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
         };
         Plant::new(params, dof).map_err(|e| format!("invalid parameters: {e}"))
     };
-    let simulation = if r.bool()? { Some(Simulation::decode(plant()?, &mut r)?) } else { None };
+    let simulation = if r.bool()? { Some(Simulation::decode(plant()?, r)?) } else { None };
     let exchange = if r.bool()? {
         let mut plant = plant()?;
         plant.set_inputs(inputs);
@@ -257,7 +172,7 @@ pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
         for v in x.iter_mut() {
             *v = r.finite("continuous state")?;
         }
-        let hybrid = Hybrid::with_mode(plant, decode_mode(&mut r, &plant)?);
+        let hybrid = Hybrid::with_mode(plant, decode_mode(r, &plant)?);
         Some(Exchange { hybrid, t, x })
     } else {
         None
@@ -267,51 +182,25 @@ pub fn decode(bytes: &[u8]) -> Result<SavedState, DecodeError> {
     if simulation.is_some() || exchange.is_some() {
         inputs.validate(&params).map_err(|e| format!("inputs out of range: {e}"))?;
     }
-    let allowed = match interface {
-        Interface::CoSimulation => {
-            matches!(phase, Phase::Instantiated | Phase::InitializationMode | Phase::StepComplete | Phase::StepFailed)
-                || (standard == Standard::Fmi3 && phase == Phase::EventMode)
-        }
-        Interface::ModelExchange => matches!(
-            phase,
-            Phase::Instantiated | Phase::InitializationMode | Phase::EventMode | Phase::ContinuousTimeMode
-        ),
-    };
-    if !(allowed || matches!(phase, Phase::Terminated | Phase::Error)) {
-        return Err(format!("phase {phase:?} does not exist in {}", interface.name()));
-    }
-    let mixed = match interface {
+    let mixed = match envelope.interface {
         Interface::CoSimulation => exchange.is_some(),
         Interface::ModelExchange => simulation.is_some(),
     };
     if mixed {
         return Err("the state mixes the two interfaces".into());
     }
-    let initialized = match interface {
-        Interface::CoSimulation => {
-            matches!(phase, Phase::StepComplete | Phase::StepFailed | Phase::EventMode | Phase::Terminated)
-        }
-        Interface::ModelExchange => matches!(phase, Phase::EventMode | Phase::ContinuousTimeMode | Phase::Terminated),
-    };
-    if initialized && simulation.is_none() && exchange.is_none() {
-        return Err(format!("a state in phase {phase:?} must carry the model's state"));
+    if envelope.initialized && simulation.is_none() && exchange.is_none() {
+        return Err("a state after initialization must carry the model's state".into());
     }
-    if !r.is_empty() {
-        return Err("trailing bytes after the state".into());
-    }
-    Ok(SavedState(Snapshot {
-        standard,
-        interface,
-        phase,
+    Ok(Conveyor {
         params,
         dof,
         inputs,
         clamp_warned,
-        tolerance,
-        start_time,
-        stop_time: has_stop.then_some(stop),
-        last_successful_time,
+        tolerance: envelope.tolerance,
+        start_time: envelope.start_time,
         simulation,
         exchange,
-    }))
+        cached_outputs: None,
+    })
 }

@@ -6,7 +6,7 @@ use crate::hybrid;
 use crate::model::{Inputs, Outputs, Params};
 
 /// The description types, shared with every model of the shell.
-pub use fmu_shell::variables::{Causality, Kind, Variability};
+pub use fmu_shell::variables::{Causality, Kind, Variability, Variable};
 
 /// What the model description says of one variable.
 #[derive(Clone, Copy, Debug)]

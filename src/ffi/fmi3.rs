@@ -11,10 +11,28 @@ use fmi_sys::fmi3::*;
 
 use fmu_shell::border::{with_handle, Handle};
 
-use super::{c_string, slice, slice_mut, snapshot, store_snapshot, text, Silent, StateBox};
-use crate::fmi3::{Fmi3Instance, Function};
-use crate::instance::{Call, CallResult, Interface, Log, Status};
+use fmu_shell::border::{c_string, slice, slice_mut, text, Silent};
+use fmu_shell::fmi2::{free_state, saved, store};
+
+use crate::engine::Conveyor;
+use fmu_shell::Function;
+
+/// The shell's FMI 3.0 instance of the conveyor.
+type Fmi3Instance = fmu_shell::Fmi3Instance<Conveyor>;
 use crate::variables::{GUID, LOG_CATEGORIES};
+use fmu_shell::{Call, CallResult, Interface, Log, Status};
+
+/// The saved state behind an FMU state pointer, if it is one of ours.
+unsafe fn snapshot<'a>(state: fmi3FMUState) -> Option<&'a mut fmu_shell::fmi2::StateBox<Conveyor>> {
+    // SAFETY: `saved` reads the tag before any reference.
+    unsafe { saved::<Conveyor>(state) }
+}
+
+/// Stores a saved state in the importer's slot (checked non-NULL and aligned).
+unsafe fn store_snapshot(slot: *mut fmi3FMUState, value: fmu_shell::instance::Saved<Conveyor>) {
+    // SAFETY: the caller checked the slot; its content is NULL or ours.
+    unsafe { store::<Conveyor>(&mut *slot, value) }
+}
 
 /// Marks live FMI 3.0 instances (an FMI 2.0 component is refused).
 const INSTANCE_TAG: u64 = 0x5348_454c_4c33_4f4e; // "SHELL3ON"
@@ -405,8 +423,8 @@ accessor!(fmi3GetFloat64, *mut fmi3Float64, slice_mut, Call::GetReal, get_real, 
 accessor!(fmi3GetInt32, *mut fmi3Int32, slice_mut, Call::GetInteger, get_integer, |()| Status::Ok);
 accessor!(fmi3GetBoolean, *mut fmi3Boolean, slice_mut, Call::GetBoolean, get_boolean, |()| Status::Ok);
 accessor!(fmi3SetFloat64, *const fmi3Float64, slice, Call::SetReal, set_real, |status: Status| status);
-accessor!(fmi3SetInt32, *const fmi3Int32, slice, Call::SetInteger, set_integer, |()| Status::Ok);
-accessor!(fmi3SetBoolean, *const fmi3Boolean, slice, Call::SetBoolean, set_boolean, |()| Status::Ok);
+accessor!(fmi3SetInt32, *const fmi3Int32, slice, Call::SetInteger, set_integer, |status: Status| status);
+accessor!(fmi3SetBoolean, *const fmi3Boolean, slice, Call::SetBoolean, set_boolean, |status: Status| status);
 
 /// Getters and setters of types the FMU has no variables of: fine for no
 /// variables, an error naming the first value reference otherwise.
@@ -610,7 +628,7 @@ pub unsafe extern "C" fn fmi3SetFMUState(c: fmi3Instance, state: fmi3FMUState) -
                 Err(status) => return to_fmi(status),
             };
             match snapshot(state) {
-                Some(saved) => status_of(core.set_state(&saved.snapshot)),
+                Some(saved) => status_of(core.set_state(&saved.saved)),
                 None => to_fmi(core.fail(Call::SetFmuState, "FMUState is NULL or not a state of this FMU")),
             }
         })
@@ -633,15 +651,10 @@ pub unsafe extern "C" fn fmi3FreeFMUState(c: fmi3Instance, state: *mut fmi3FMUSt
             if (*state).is_null() {
                 return fmi3Status_fmi3OK;
             }
-            match snapshot(*state) {
-                Some(saved) => {
-                    saved.tag = 0;
-                    // SAFETY: a tagged state came from Box::into_raw in the parent module.
-                    drop(Box::from_raw((*state).cast::<StateBox>()));
-                    *state = std::ptr::null_mut();
-                    fmi3Status_fmi3OK
-                }
-                None => to_fmi(core.fail(Call::FreeFmuState, "*FMUState is not a state of this FMU")),
+            if free_state::<Conveyor>(&mut *state) {
+                fmi3Status_fmi3OK
+            } else {
+                to_fmi(core.fail(Call::FreeFmuState, "*FMUState is not a state of this FMU"))
             }
         })
     }
@@ -665,7 +678,7 @@ pub unsafe extern "C" fn fmi3SerializedFMUStateSize(
             let Some(saved) = snapshot(state) else {
                 return to_fmi(core.fail(call, "FMUState is NULL or not a state of this FMU"));
             };
-            match core.serialize(&saved.snapshot) {
+            match core.serialize(&saved.saved) {
                 Ok(bytes) => {
                     *size = bytes.len();
                     fmi3Status_fmi3OK
@@ -694,7 +707,7 @@ pub unsafe extern "C" fn fmi3SerializeFMUState(
             let Some(saved) = snapshot(state) else {
                 return to_fmi(core.fail(call, "FMUState is NULL or not a state of this FMU"));
             };
-            let bytes = match core.serialize(&saved.snapshot) {
+            let bytes = match core.serialize(&saved.saved) {
                 Ok(bytes) => bytes,
                 Err(status) => return to_fmi(status),
             };

@@ -26,31 +26,68 @@ pub fn attributes(element: &BytesStart) -> BTreeMap<String, String> {
         .collect()
 }
 
-fn pascal(text: &str) -> String {
+/// What [`walk`] meets in a model description.
+#[derive(Debug)]
+pub enum Item<'a> {
+    /// An element with its attributes; `empty` if it has no content.
+    Element { name: &'a str, attrs: BTreeMap<String, String>, empty: bool },
+    /// The end of an element with content.
+    End(&'a str),
+}
+
+/// Hands every element and end tag of `text` to `visit`, in document order;
+/// panics on malformed XML.
+pub fn walk(text: &str, mut visit: impl FnMut(Item)) {
+    let mut reader = Reader::from_str(text);
+    loop {
+        let event = reader.read_event().expect("malformed XML");
+        match &event {
+            Event::Start(e) | Event::Empty(e) => {
+                let name: String = e.name().as_ref().to_owned();
+                let empty = matches!(event, Event::Empty(_));
+                visit(Item::Element { name: &name, attrs: attributes(e), empty });
+            }
+            Event::End(e) => {
+                let name: String = e.name().as_ref().to_owned();
+                visit(Item::End(&name));
+            }
+            Event::Eof => break,
+            _ => {}
+        }
+    }
+}
+
+/// FMI's camelCase causality or variability as the variant of
+/// [`crate::variables`] it names.
+pub fn pascal(text: &str) -> String {
     let mut c = text.chars();
     c.next().map(|first| first.to_uppercase().chain(c).collect()).unwrap_or_default()
+}
+
+/// One row of a [`crate::variables::Variable`] table, as Rust source (the
+/// generated code has `Kind`, `Causality` and `Variability` in scope).
+pub fn variable_row(name: &str, vr: u32, kind: &str, causality: &str, variability: &str, unit: &str) -> String {
+    format!(
+        "Variable {{ name: {name:?}, vr: {vr}, kind: Kind::{kind}, causality: Causality::{}, \
+         variability: Variability::{}, unit: {unit:?} }},",
+        pascal(causality),
+        pascal(variability)
+    )
 }
 
 /// The Rust source of the variable table of the model description `text`;
 /// panics with the reason on any inconsistency. `version` is the crate's.
 pub fn generate(text: &str, version: &str) -> String {
-    let mut reader = Reader::from_str(text);
     let mut out = String::new();
     let mut rows = Vec::new();
     let mut consts = Vec::new();
     let mut categories = Vec::new();
     let mut current: Option<BTreeMap<String, String>> = None;
     let (mut guid, mut identifier) = (String::new(), String::new());
-    loop {
-        let event = reader.read_event().expect("malformed XML");
-        let element = match &event {
-            Event::Start(e) | Event::Empty(e) => e,
-            Event::Eof => break,
-            _ => continue,
-        };
-        let attrs = attributes(element);
+    walk(text, |item| {
+        let Item::Element { name: element, attrs, .. } = item else { return };
         let attr = |key: &str| attrs.get(key).cloned();
-        match element.name().as_ref() {
+        match element {
             "fmiModelDescription" => {
                 assert_eq!(attr("fmiVersion").as_deref(), Some("2.0"), "fmiVersion must be 2.0");
                 guid = attr("guid").expect("guid missing");
@@ -61,8 +98,7 @@ pub fn generate(text: &str, version: &str) -> String {
             "Category" => categories.push(attr("name").expect("Category without name")),
             "ScalarVariable" => current = Some(attrs.clone()),
             kind @ ("Real" | "Integer" | "Boolean") => {
-                let Some(var) = current.take() else { continue };
-                let kind = kind.to_string();
+                let Some(var) = current.take() else { return };
                 let name = var["name"].clone();
                 let vr: u32 = var["valueReference"].parse().expect("valueReference must be an unsigned integer");
                 assert_eq!(vr as usize, rows.len(), "{name}: value references must be 0, 1, 2... in order");
@@ -71,22 +107,14 @@ pub fn generate(text: &str, version: &str) -> String {
                 let unit = attr("unit").unwrap_or_default();
                 assert!(kind != "Real" || !unit.is_empty(), "{name}: a Real needs a unit");
                 assert!(var.contains_key("description"), "{name}: a description is missing");
-                let causality = match causality {
-                    "calculatedParameter" => "CalculatedParameter".to_string(),
-                    other => pascal(other),
-                };
-                rows.push(format!(
-                    "    Variable {{ name: {name:?}, vr: {vr}, kind: Kind::{kind}, causality: Causality::{causality}, \
-                     variability: Variability::{}, unit: {unit:?} }},",
-                    pascal(variability)
-                ));
+                rows.push(format!("    {}", variable_row(&name, vr, kind, causality, variability, &unit)));
                 let constant: String =
                     name.chars().map(|c| if c.is_alphanumeric() { c.to_ascii_uppercase() } else { '_' }).collect();
                 consts.push(format!("    pub const {constant}: u32 = {vr};"));
             }
             _ => {}
         }
-    }
+    });
     assert!(
         categories.len() >= SHELL_CATEGORIES.len() && categories[..SHELL_CATEGORIES.len()] == SHELL_CATEGORIES,
         "the log categories must start with {SHELL_CATEGORIES:?}"

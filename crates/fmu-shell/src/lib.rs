@@ -1,26 +1,33 @@
 //! The FMI shell that every model of the workspace plugs into: what FMI
 //! knows about an instance whatever the model (status, interface, standard,
 //! the phases of its state machines and the tables of allowed calls, one per
-//! standard and interface, checked once on entry), the logging interface and
-//! the byte codec of saved states. Nothing here knows a model.
+//! standard and interface, checked once on entry), one generic [`Instance`]
+//! of FMI 2.0 Co-Simulation and Model Exchange in safe Rust, its C exports
+//! ([`fmi2`], emitted by [`export_fmi2!`]), the logging interface and the
+//! byte codec of saved states. Nothing here knows a model: an [`Engine`]
+//! (an [`ExchangeEngine`] for Model Exchange) plugs in, or a sampled
+//! [`Model`] through [`Sampled`].
 
 pub mod border;
 #[cfg(feature = "build")]
 pub mod build;
 pub mod calls;
-pub mod co_simulation;
 pub mod codec;
+pub mod engine;
 pub mod fmi2;
 pub mod fmi3_calls;
+pub mod instance;
 pub mod logging;
 pub mod model;
 pub mod variables;
 
 pub use calls::{Call, Phase, Phases};
-pub use co_simulation::CoSimulation;
+pub use engine::{Context, Engine, EventInfo, ExchangeEngine, Refusal, Sampled, StepFailure};
 pub use fmi3_calls::Function;
 /// The FMI headers' types, for the exports a model crate emits.
 pub use fmi_sys;
+pub use instance::fmi3::{Fmi3Instance, StepResult};
+pub use instance::Instance;
 pub use logging::Logger;
 pub use model::Model;
 

@@ -1,17 +1,15 @@
-//! The FMI 3.0 shell: its own state machine table for Co-Simulation (with
-//! Event Mode and early return) and Model Exchange, in front of the same
-//! [`Instance`] the FMI 2.0 exports use. Everything the two standards share
-//! (variables, settable rules, the step, saved states, logging, the Model
-//! Exchange calls) is the instance's; what is new in FMI 3.0 (Event Mode in
-//! co-simulation, early return at events, Step Mode) is here. The
-//! `extern "C"` layer is `ffi::fmi3`.
+//! The FMI 3.0 instance of any [`Engine`]: its own state machine table for
+//! Co-Simulation (with Event Mode and early return) and Model Exchange
+//! ([`crate::fmi3_calls`]), in front of the same [`Instance`] the FMI 2.0
+//! exports use. Everything the two standards share (variables, settable
+//! rules, the step, saved states, logging, the Model Exchange calls) is the
+//! instance's; what is new in FMI 3.0 (Event Mode in co-simulation, early
+//! return at events, Step Mode) is here.
 
-use crate::hybrid::{NX, NZ};
-use crate::instance::model_exchange::EventInfo;
-use crate::instance::Instance;
-use crate::state::Snapshot;
-pub use fmu_shell::Function;
-use fmu_shell::{Call, CallResult, Interface, Log, Phase, Standard, Status};
+use super::{Instance, Saved};
+use crate::engine::{Engine, EventInfo, ExchangeEngine};
+use crate::model::Category;
+use crate::{Call, CallResult, Function, Interface, Log, Phase, Standard, Status};
 
 /// What `fmi3DoStep` reports.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -24,15 +22,15 @@ pub struct StepResult {
 
 /// One FMI 3.0 instance: the shared instance and the instantiation flags.
 #[derive(Debug)]
-pub struct Fmi3Instance {
-    core: Instance,
+pub struct Fmi3Instance<E> {
+    core: Instance<E>,
     /// Co-simulation: the importer handles events in Event Mode.
     event_mode_used: bool,
     /// Co-simulation: fmi3DoStep may end early at an event.
     early_return_allowed: bool,
 }
 
-impl Fmi3Instance {
+impl<E: Engine> Fmi3Instance<E> {
     pub fn new(
         name: &str,
         interface: Interface,
@@ -52,13 +50,13 @@ impl Fmi3Instance {
 
     /// The shared instance, for the calls both standards have, once the
     /// FMI 3.0 table allowed them.
-    pub fn core(&mut self, call: Call) -> CallResult<&mut Instance> {
+    pub fn core(&mut self, call: Call) -> CallResult<&mut Instance<E>> {
         self.check(Function::Shared(call))?;
         Ok(&mut self.core)
     }
 
     /// The shared instance, for logging and failing without a check.
-    pub fn unchecked(&mut self) -> &mut Instance {
+    pub fn unchecked(&mut self) -> &mut Instance<E> {
         &mut self.core
     }
 
@@ -80,11 +78,7 @@ impl Fmi3Instance {
         let phase = self.core.phase();
         let name = function.name();
         if phase == Phase::Fatal {
-            self.core.log(
-                Status::Error,
-                crate::instance::Category::Error,
-                &format!("{name}: {}", fmu_shell::calls::FATAL_STATE),
-            );
+            self.core.log(Status::Error, Category::Error, &format!("{name}: {}", crate::calls::FATAL_STATE));
             return Status::Error;
         }
         let reason = if function.allowed(interface, true) == 0 {
@@ -162,22 +156,6 @@ impl Fmi3Instance {
         Ok(())
     }
 
-    /// Model Exchange: the engine's event iteration. Co-simulation: the
-    /// step already handled the event; nothing is left to update.
-    pub fn update_discrete_states(&mut self) -> CallResult<EventInfo> {
-        let core = self.core(Call::NewDiscreteStates)?;
-        match core.interface() {
-            Interface::ModelExchange => core.new_discrete_states(),
-            Interface::CoSimulation => Ok(EventInfo {
-                new_discrete_states_needed: false,
-                terminate_simulation: false,
-                nominals_of_continuous_states_changed: false,
-                values_of_continuous_states_changed: false,
-                next_event_time: None,
-            }),
-        }
-    }
-
     /// fmi3DoStep: with earlyReturnAllowed and eventModeUsed it ends at the
     /// first zone edge or spool rest on the way and asks for Event Mode.
     pub fn do_step(&mut self, current: f64, step: f64) -> CallResult<StepResult> {
@@ -198,16 +176,28 @@ impl Fmi3Instance {
         self.core.last_successful_time_unchecked()
     }
 
+    pub fn snapshot(&mut self) -> CallResult<Saved<E>> {
+        self.core(Call::GetFmuState)?.get_state()
+    }
+}
+
+impl<E: ExchangeEngine> Fmi3Instance<E> {
+    /// Model Exchange: the engine's event iteration. Co-simulation: the
+    /// step already handled the event; nothing is left to update.
+    pub fn update_discrete_states(&mut self) -> CallResult<EventInfo> {
+        let core = self.core(Call::NewDiscreteStates)?;
+        match core.interface() {
+            Interface::ModelExchange => core.new_discrete_states(),
+            Interface::CoSimulation => Ok(EventInfo::QUIET),
+        }
+    }
+
     pub fn number_of(&mut self, function: Function) -> CallResult<usize> {
         self.check(function)?;
         Ok(match function {
-            Function::GetNumberOfContinuousStates => NX,
-            _ => NZ,
+            Function::GetNumberOfContinuousStates => E::CONTINUOUS_STATES,
+            _ => E::EVENT_INDICATORS,
         })
-    }
-
-    pub fn snapshot(&mut self) -> CallResult<Snapshot> {
-        self.core(Call::GetFmuState)?.get_state()
     }
 }
 
