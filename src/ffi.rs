@@ -1,7 +1,7 @@
-//! The C border: every `fmi2*` function of FMI 2.0 Co-Simulation and Model
-//! Exchange, emitted by the shell for the conveyor's engine (each checks its
-//! pointers, catches panics and calls the shell's safe instance), and (in
-//! `fmi3`) every `fmi3*` function of FMI 3.0.
+//! The C border: every `fmi2*` function of FMI 2.0 and every `fmi3*`
+//! function of FMI 3.0, Co-Simulation and Model Exchange, emitted by the
+//! shell for the conveyor's engine (each checks its pointers, catches
+//! panics and calls the shell's safe instance).
 //!
 //! # Safety
 //!
@@ -13,9 +13,12 @@
 //! state of this library from other memory, and every value.
 #![allow(clippy::missing_safety_doc)]
 
-mod fmi3;
-
 fmu_shell::export_fmi2!(crate::engine::Conveyor, model_exchange);
+
+/// The FMI 3.0 exports (a module of their own: each macro brings its imports).
+mod fmi3 {
+    fmu_shell::export_fmi3!(crate::engine::Conveyor);
+}
 
 /// Test builds only (feature `panic-probe`): panics inside the panic
 /// boundary, so that a host can check on each platform that the panic is

@@ -6,8 +6,7 @@
 //! interface, the variables, settability and lengths, logs, and keeps saved
 //! states; its exports check pointers and catch panics. Here, from the C
 //! border inwards: [`ffi`] (the only module with `unsafe`: the shell's
-//! `export_fmi2!` and the FMI 3.0 exports over the shell's FMI 3.0
-//! instance), [`engine`] (the conveyor as the shell's engine: variables,
+//! `export_fmi2!` and `export_fmi3!`), [`engine`] (the conveyor as the shell's engine: variables,
 //! inputs, initialization, the step, the Model Exchange view), [`state`]
 //! (its saved-state body), [`simulation`] (runs the model with the
 //! integrator, events; what Co-Simulation uses), [`hybrid`] (the model as a

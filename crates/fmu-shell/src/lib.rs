@@ -2,9 +2,11 @@
 //! knows about an instance whatever the model (status, interface, standard,
 //! the phases of its state machines and the tables of allowed calls, one per
 //! standard and interface, checked once on entry), one generic [`Instance`]
-//! of FMI 2.0 Co-Simulation and Model Exchange in safe Rust, its C exports
-//! ([`fmi2`], emitted by [`export_fmi2!`]), the logging interface and the
-//! byte codec of saved states. Nothing here knows a model: an [`Engine`]
+//! of FMI 2.0 Co-Simulation and Model Exchange in safe Rust with the FMI
+//! 3.0 state machine in front of it ([`Fmi3Instance`]), their C exports
+//! ([`fmi2`] and [`fmi3`], emitted by [`export_fmi2!`] and
+//! [`export_fmi3!`]), the logging interface and the byte codec of saved
+//! states. Nothing here knows a model: an [`Engine`]
 //! (an [`ExchangeEngine`] for Model Exchange) plugs in, or a sampled
 //! [`Model`] through [`Sampled`].
 
@@ -15,6 +17,7 @@ pub mod calls;
 pub mod codec;
 pub mod engine;
 pub mod fmi2;
+pub mod fmi3;
 pub mod fmi3_calls;
 pub mod instance;
 pub mod logging;
