@@ -1101,74 +1101,34 @@ macro_rules! __fmi2_model_exchange {
             // SAFETY: the shell checks every pointer.
             unsafe { shell::set_continuous_states::<$model>(c, x, nx) }
         }
-        #[no_mangle]
-        pub unsafe extern "C" fn fmi2GetDerivatives(c: fmi2Component, values: *mut fmi2Real, n: usize) -> fmi2Status {
-            // SAFETY: the shell checks every pointer.
-            unsafe {
-                shell::vector::<$model>(
-                    c,
-                    Call::GetDerivatives,
-                    "derivatives",
-                    values,
-                    n,
-                    $crate::Instance::get_derivatives,
-                )
-            }
-        }
-        #[no_mangle]
-        pub unsafe extern "C" fn fmi2GetEventIndicators(
-            c: fmi2Component,
-            values: *mut fmi2Real,
-            n: usize,
-        ) -> fmi2Status {
-            // SAFETY: the shell checks every pointer.
-            unsafe {
-                shell::vector::<$model>(
-                    c,
-                    Call::GetEventIndicators,
-                    "eventIndicators",
-                    values,
-                    n,
-                    $crate::Instance::get_event_indicators,
-                )
-            }
-        }
-        #[no_mangle]
-        pub unsafe extern "C" fn fmi2GetContinuousStates(
-            c: fmi2Component,
-            values: *mut fmi2Real,
-            n: usize,
-        ) -> fmi2Status {
-            // SAFETY: the shell checks every pointer.
-            unsafe {
-                shell::vector::<$model>(
-                    c,
-                    Call::GetContinuousStates,
-                    "x",
-                    values,
-                    n,
-                    $crate::Instance::get_continuous_states,
-                )
-            }
-        }
-        #[no_mangle]
-        pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(
-            c: fmi2Component,
-            values: *mut fmi2Real,
-            n: usize,
-        ) -> fmi2Status {
-            // SAFETY: the shell checks every pointer.
-            unsafe {
-                shell::vector::<$model>(
-                    c,
-                    Call::GetNominalsOfContinuousStates,
-                    "x_nominal",
-                    values,
-                    n,
-                    $crate::Instance::get_nominals_of_continuous_states,
-                )
-            }
-        }
+        $crate::__fmi2_vector_getter!(
+            $model,
+            fmi2GetDerivatives,
+            Call::GetDerivatives,
+            "derivatives",
+            get_derivatives,
+        );
+        $crate::__fmi2_vector_getter!(
+            $model,
+            fmi2GetEventIndicators,
+            Call::GetEventIndicators,
+            "eventIndicators",
+            get_event_indicators,
+        );
+        $crate::__fmi2_vector_getter!(
+            $model,
+            fmi2GetContinuousStates,
+            Call::GetContinuousStates,
+            "x",
+            get_continuous_states,
+        );
+        $crate::__fmi2_vector_getter!(
+            $model,
+            fmi2GetNominalsOfContinuousStates,
+            Call::GetNominalsOfContinuousStates,
+            "x_nominal",
+            get_nominals_of_continuous_states,
+        );
         #[no_mangle]
         pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
             c: fmi2Component,
@@ -1197,5 +1157,18 @@ macro_rules! __fmi2_model_exchange {
             let _: fmi2GetContinuousStatesTYPE = Some(fmi2GetContinuousStates);
             let _: fmi2GetNominalsOfContinuousStatesTYPE = Some(fmi2GetNominalsOfContinuousStates);
         };
+    };
+}
+
+/// One of the four getters of a vector of the model (see [`export_fmi2!`]).
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __fmi2_vector_getter {
+    ($model:ty, $export:ident, $call:expr, $argument:literal, $method:ident $(,)?) => {
+        #[no_mangle]
+        pub unsafe extern "C" fn $export(c: fmi2Component, values: *mut fmi2Real, n: usize) -> fmi2Status {
+            // SAFETY: the shell checks every pointer.
+            unsafe { shell::vector::<$model>(c, $call, $argument, values, n, $crate::Instance::$method) }
+        }
     };
 }
