@@ -9,7 +9,7 @@ use fmu_shell::codec::{DecodeError, Reader, Writer};
 use fmu_shell::engine::Envelope;
 use fmu_shell::instance::describe;
 use fmu_shell::variables::Variable;
-use fmu_shell::{Context, Engine, EventInfo, ExchangeEngine, Interface, Phase, Refusal, Status, StepFailure};
+use fmu_shell::{Context, Engine, EventInfo, ExchangeEngine, GetError, Interface, Phase, Refusal, Status, StepFailure};
 
 use crate::hybrid::{Hybrid, States, NX, NZ};
 use crate::model::maltese_cross::Cross;
@@ -17,7 +17,7 @@ use crate::model::{Dof, Inputs, Outputs, Params, Plant};
 use crate::simulation::{Event, Simulation, SimulationError};
 use crate::state::{self, Exchange};
 use crate::variables::{
-    slot, start_inputs, start_params, Slot, Var, CONTINUOUS_STATES, DEFAULT_TOLERANCE, GUID, LOG_CATEGORIES,
+    slot, start_inputs, start_params, Kind, Slot, Var, CONTINUOUS_STATES, DEFAULT_TOLERANCE, GUID, LOG_CATEGORIES,
     MODEL_IDENTIFIER, TABLE,
 };
 
@@ -135,25 +135,28 @@ impl Conveyor {
         Ok(StateValues { t, x, dx: hybrid.derivatives(t, &x), z: hybrid.event_indicators(&x) })
     }
 
-    /// Reads variables of one kind into `values` via `read` (the shell
-    /// checked the value references and kinds).
+    /// Reads variables of `kind` into `values` via `read`.
     fn get<T>(
         &mut self,
+        kind: Kind,
         vrs: &[u32],
         values: &mut [T],
         read: fn(Slot, &Conveyor, Option<&Outputs>, Option<&StateValues>) -> T,
-    ) -> Result<(), String> {
+    ) -> Result<(), GetError> {
         // The outputs are computed once, into the cache, on the first one asked for.
         let mut states: Option<StateValues> = None;
         for (vr, value) in vrs.iter().zip(values.iter_mut()) {
-            let var = Var::from_vr(*vr).expect("checked by the shell");
+            let var = match Var::from_vr(*vr) {
+                Some(var) if var.info().kind == kind => var,
+                _ => return Err(GetError::NotOfKind(*vr)),
+            };
             let slot = slot(var);
             if matches!(slot, Slot::State(_) | Slot::Derivative(_) | Slot::EventIndicator(_) | Slot::Time)
                 && states.is_none()
             {
                 match self.state_values() {
                     Ok(values) => states = Some(values),
-                    Err(reason) => return Err(cannot_compute(var, &reason)),
+                    Err(reason) => return Err(GetError::Failed(cannot_compute(var, &reason))),
                 }
             }
             if matches!(slot, Slot::RealOutput(_) | Slot::BooleanOutput(_) | Slot::IntegerOutput(_))
@@ -161,7 +164,7 @@ impl Conveyor {
             {
                 match self.outputs() {
                     Ok(o) => self.cached_outputs = Some(o),
-                    Err(reason) => return Err(cannot_compute(var, &reason)),
+                    Err(reason) => return Err(GetError::Failed(cannot_compute(var, &reason))),
                 }
             }
             *value = read(slot, self, self.cached_outputs.as_ref(), states.as_ref());
@@ -320,8 +323,8 @@ impl Engine for Conveyor {
         }
     }
 
-    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String> {
-        self.get(vrs, values, |slot, engine, outputs, states| match slot {
+    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), GetError> {
+        self.get(Kind::Real, vrs, values, |slot, engine, outputs, states| match slot {
             Slot::RealParameter(field) => *field(&mut engine.params.clone()),
             Slot::Calculated(compute) => compute(&engine.params),
             Slot::ValveCommand => engine.inputs.valve_command,
@@ -331,25 +334,25 @@ impl Engine for Conveyor {
             Slot::Derivative(i) => states.expect(COMPUTED).dx[i],
             Slot::EventIndicator(i) => states.expect(COMPUTED).z[i],
             Slot::Time => states.expect(COMPUTED).t,
-            _ => unreachable!("kinds are checked by the shell"),
+            _ => unreachable!("kinds are checked by `get`"),
         })
     }
 
-    fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Result<(), String> {
-        self.get(vrs, values, |slot, engine, outputs, _| match slot {
+    fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Result<(), GetError> {
+        self.get(Kind::Integer, vrs, values, |slot, engine, outputs, _| match slot {
             Slot::Dof => engine.dof,
             Slot::IntegerParameter(field) => *field(&mut engine.params.clone()),
             Slot::IntegerOutput(read) => {
                 read(outputs.expect(COMPUTED)).clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32
             }
-            _ => unreachable!("kinds are checked by the shell"),
+            _ => unreachable!("kinds are checked by `get`"),
         })
     }
 
-    fn get_boolean(&mut self, vrs: &[u32], values: &mut [bool]) -> Result<(), String> {
-        self.get(vrs, values, |slot, _, outputs, _| match slot {
+    fn get_boolean(&mut self, vrs: &[u32], values: &mut [bool]) -> Result<(), GetError> {
+        self.get(Kind::Boolean, vrs, values, |slot, _, outputs, _| match slot {
             Slot::BooleanOutput(read) => read(outputs.expect(COMPUTED)),
-            _ => unreachable!("kinds are checked by the shell"),
+            _ => unreachable!("kinds are checked by `get`"),
         })
     }
 

@@ -11,7 +11,7 @@ use std::cell::Cell;
 
 use crate::codec::{DecodeError, Reader, Writer};
 use crate::model::{Model, SHELL_CATEGORIES};
-use crate::variables::{lookup, Variable};
+use crate::variables::{lookup, Kind, Variable};
 use crate::{Call, Interface, Logger, Phase, Standard, Status};
 
 /// What an engine call sees of its instance: the standard, interface and
@@ -70,6 +70,15 @@ pub struct StepFailure {
     /// The time the engine reached and stays at.
     pub reached: f64,
     pub reason: String,
+}
+
+/// Why a getter stopped.
+#[derive(Clone, Debug, PartialEq)]
+pub enum GetError {
+    /// The value reference is no variable of the getter's type.
+    NotOfKind(u32),
+    /// A value cannot be computed: why.
+    Failed(String),
 }
 
 /// Why a call is refused: with an error (the instance is then in the Error
@@ -131,10 +140,14 @@ pub trait Engine: Clone + std::fmt::Debug + 'static {
     /// The engine with the start values of the model description.
     fn new() -> Self;
 
-    /// Values of variables of the getter's type (the shell checked the `vrs`).
-    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String>;
-    fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Result<(), String>;
-    fn get_boolean(&mut self, vrs: &[u32], values: &mut [bool]) -> Result<(), String>;
+    /// Values of variables of the getter's type; a value reference that is
+    /// none (see [`Engine::variable`]) ends the reading with
+    /// [`GetError::NotOfKind`], and the shell says why. The engine looks
+    /// the value references up itself: importers read outputs after every
+    /// step, once is enough.
+    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), GetError>;
+    fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Result<(), GetError>;
+    fn get_boolean(&mut self, vrs: &[u32], values: &mut [bool]) -> Result<(), GetError>;
 
     /// Sets a variable the shell found settable now (a Real is finite);
     /// `Ok(Status::Warning)` when the value was adapted and said so.
@@ -210,6 +223,16 @@ pub trait ExchangeEngine: Engine {
 pub struct Sampled<M>(pub M);
 
 impl<M: Model> Sampled<M> {
+    fn read<T>(vrs: &[u32], values: &mut [T], kind: Kind, mut get: impl FnMut(u32) -> T) -> Result<(), GetError> {
+        for (&vr, value) in vrs.iter().zip(values) {
+            if !lookup(M::VARIABLES, vr).is_some_and(|v| v.kind == kind) {
+                return Err(GetError::NotOfKind(vr));
+            }
+            *value = get(vr);
+        }
+        Ok(())
+    }
+
     fn named(vr: u32, result: Result<(), String>) -> Result<Status, String> {
         result.map(|()| Status::Ok).map_err(|reason| format!("{}: {reason}", M::VARIABLES[vr as usize].name))
     }
@@ -230,17 +253,14 @@ impl<M: Model> Engine for Sampled<M> {
         Sampled(M::new())
     }
 
-    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), String> {
-        vrs.iter().zip(values).for_each(|(&vr, value)| *value = self.0.get_real(vr));
-        Ok(())
+    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), GetError> {
+        Self::read(vrs, values, Kind::Real, |vr| self.0.get_real(vr))
     }
-    fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Result<(), String> {
-        vrs.iter().zip(values).for_each(|(&vr, value)| *value = self.0.get_integer(vr));
-        Ok(())
+    fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Result<(), GetError> {
+        Self::read(vrs, values, Kind::Integer, |vr| self.0.get_integer(vr))
     }
-    fn get_boolean(&mut self, vrs: &[u32], values: &mut [bool]) -> Result<(), String> {
-        vrs.iter().zip(values).for_each(|(&vr, value)| *value = self.0.get_boolean(vr));
-        Ok(())
+    fn get_boolean(&mut self, vrs: &[u32], values: &mut [bool]) -> Result<(), GetError> {
+        Self::read(vrs, values, Kind::Boolean, |vr| self.0.get_boolean(vr))
     }
     fn set_real(&mut self, _: &Context, vr: u32, value: f64) -> Result<Status, String> {
         Self::named(vr, self.0.set_real(vr, value))

@@ -71,8 +71,7 @@ fn null_argument<E: Engine>(instance: &mut Instance<E>, call: Call, argument: &s
     to_fmi(instance.fail(call, &format!("{argument} is NULL (or misaligned) while its length is {n}")))
 }
 
-/// A getter and a setter of [`Instance`] for one type.
-pub type Getter<E, T> = fn(&mut Instance<E>, &[u32], &mut [T]) -> CallResult<()>;
+/// A setter of [`Instance`] for one type.
 pub type Setter<E, T> = fn(&mut Instance<E>, &[u32], &[T]) -> CallResult<Status>;
 
 fn answer(result: CallResult<Status>) -> fmi2Status {
@@ -231,7 +230,7 @@ pub unsafe fn get<E: Engine, T: Copy>(
     vr: *const fmi2ValueReference,
     n: usize,
     value: *mut T,
-    read: Getter<E, T>,
+    read: impl FnOnce(&mut Instance<E>, &[u32], &mut [T]) -> CallResult<()>,
 ) -> fmi2Status {
     // SAFETY: the slices are checked before use.
     unsafe {

@@ -17,7 +17,7 @@ use std::cell::Cell;
 
 use crate::calls::FATAL_STATE;
 use crate::codec::{checksum, DecodeError, Reader, Writer};
-use crate::engine::{Context, Engine, Envelope, StepFailure};
+use crate::engine::{Context, Engine, Envelope, GetError, StepFailure};
 use crate::model::{Category, SHELL_CATEGORIES};
 use crate::variables::{Causality, Kind, Variability, Variable};
 use crate::{Call, CallResult, Interface, Log, Logger, Phase, Standard, Status};
@@ -57,8 +57,7 @@ impl<E: Engine> Saved<E> {
     }
 }
 
-/// An engine's getter and setter of one type.
-type EngineGetter<E, T> = fn(&mut E, &[u32], &mut [T]) -> Result<(), String>;
+/// An engine's setter of one type.
 type EngineSetter<E, T> = fn(&mut E, &Context, u32, T) -> Result<Status, String>;
 
 /// One instance.
@@ -313,14 +312,13 @@ impl<E: Engine> Instance<E> {
         kind: Kind,
         vrs: &[u32],
         values: &mut [T],
-        read: EngineGetter<E, T>,
+        read: impl FnOnce(&mut E, &[u32], &mut [T]) -> Result<(), GetError>,
     ) -> CallResult<()> {
         self.check(call)?;
-        self.lookup_all(call, vrs, kind)?;
-        let n = vrs.len().min(values.len());
-        match read(&mut self.state.engine, &vrs[..n], &mut values[..n]) {
+        match read(&mut self.state.engine, vrs, values) {
             Ok(()) => Ok(()),
-            Err(reason) => Err(self.fail(call, &reason)),
+            Err(GetError::NotOfKind(vr)) => Err(self.refuse_vr(call, vr, kind)),
+            Err(GetError::Failed(reason)) => Err(self.fail(call, &reason)),
         }
     }
 

@@ -25,7 +25,7 @@ pub mod model;
 pub mod variables;
 
 pub use calls::{Call, Phase, Phases};
-pub use engine::{Context, Engine, EventInfo, ExchangeEngine, Refusal, Sampled, StepFailure};
+pub use engine::{Context, Engine, EventInfo, ExchangeEngine, GetError, Refusal, Sampled, StepFailure};
 pub use fmi3_calls::Function;
 /// The FMI headers' types, for the exports a model crate emits.
 pub use fmi_sys;
