@@ -9,7 +9,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 use std::{env, fs, path::PathBuf};
 
-use fmu_shell::build::{variable_row, walk, Item};
+use fmu_shell::build::{section, variable_row, walk, Item};
 
 const SOURCE: &str = "modelDescription/modelDescription.xml";
 
@@ -166,18 +166,9 @@ fn parse(text: &str) -> Description {
             _ => {}
         }
     });
-    let section = |tag: &str| -> String {
-        let start = text.find(&format!("<{tag}")).unwrap_or_else(|| panic!("no {tag}"));
-        let closing = format!("</{tag}>");
-        let end = match text[start..].find(&closing) {
-            Some(i) => start + i + closing.len(),
-            None => start + text[start..].find("/>").expect("unterminated element") + 2,
-        };
-        text[start..end].to_string()
-    };
-    description.unit_definitions = section("UnitDefinitions");
-    description.log_categories_text = section("LogCategories");
-    description.default_experiment_text = section("DefaultExperiment");
+    description.unit_definitions = section(text, "UnitDefinitions");
+    description.log_categories_text = section(text, "LogCategories");
+    description.default_experiment_text = section(text, "DefaultExperiment");
     description
 }
 

@@ -6,8 +6,9 @@
 # binaries/linux64 and binaries/win64) and dist/ShellConveyor-fmi3.fmu
 # (FMI 3.0: x86_64-linux, x86_64-windows, aarch64-linux; with the model
 # description build.rs generates from the same declaration), and
-# dist/ValveController.fmu (FMI 2.0 Co-Simulation, the loading program on the
-# same FMI shell; Linux x86-64, from target/release). Every binary is
+# dist/ValveController.fmu and dist/ValveController-fmi3.fmu (FMI 2.0 and 3.0
+# Co-Simulation, the loading program on the same FMI shell; Linux x86-64, from
+# target/release). Every binary is
 # also kept in dist/binaries/<FMI 3.0 platform>/. Also builds the native runner
 # of design studies, target/release/study-runner (scripts/sweep.py).
 set -euo pipefail
@@ -33,15 +34,22 @@ else
   bash scripts/build_cross.sh x86_64-linux
 fi
 cargo run --release --locked -q -p fmu-package -- modelDescription dist/ShellConveyor.fmu "${binaries[@]}"
-fmi3_description=$(cargo build --release --locked -p shell_conveyor --message-format=json 2>/dev/null |
-  .venv/bin/python -c 'import json, sys
+# The FMI 3.0 model description the build script of package $1 generated.
+fmi3_description() {
+  cargo build --release --locked -p "$1" --message-format=json 2>/dev/null |
+    .venv/bin/python -c 'import json, sys
 for line in sys.stdin:
     m = json.loads(line)
-    if m.get("reason") == "build-script-executed" and "#shell_conveyor@" in m["package_id"]:
-        print(m["out_dir"] + "/fmi3/modelDescription.xml")')
-cargo run --release --locked -q -p fmu-package -- --description "$fmi3_description" \
+    if m.get("reason") == "build-script-executed" and "#" + sys.argv[1] + "@" in m["package_id"]:
+        print(m["out_dir"] + "/fmi3/modelDescription.xml")' "$1"
+}
+cargo run --release --locked -q -p fmu-package -- --description "$(fmi3_description shell_conveyor)" \
   modelDescription dist/ShellConveyor-fmi3.fmu "${binaries[@]}"
 # The loading program's controller, on the same shell (crates/valve-controller).
 cargo build --release --locked -p valve_controller
 cargo run --release --locked -q -p fmu-package -- crates/valve-controller/modelDescription dist/ValveController.fmu \
+  x86_64-linux=target/release/libvalve_controller.so
+# Its FMI 3.0 variant: the same library, the description its build script generates.
+cargo run --release --locked -q -p fmu-package -- --description "$(fmi3_description valve_controller)" \
+  crates/valve-controller/modelDescription dist/ValveController-fmi3.fmu \
   x86_64-linux=target/release/libvalve_controller.so

@@ -51,6 +51,8 @@ echo "== FMU package (all platforms), fmpy tests, wine and qemu-user tests"
 bash scripts/build_fmu.sh
 .venv/bin/fmpy validate dist/ShellConveyor.fmu
 .venv/bin/fmpy validate dist/ShellConveyor-fmi3.fmu
+.venv/bin/fmpy validate dist/ValveController.fmu
+.venv/bin/fmpy validate dist/ValveController-fmi3.fmu
 .venv/bin/python -m pytest tests/python -q --ignore=tests/python/test_importers.py
 
 echo "== Model Exchange in fmusim's CVODE loop (tests/importers/cvode_me) against Co-Simulation"

@@ -17,7 +17,7 @@ fmu_shell::export_fmi2!(crate::engine::Conveyor, model_exchange);
 
 /// The FMI 3.0 exports (a module of their own: each macro brings its imports).
 mod fmi3 {
-    fmu_shell::export_fmi3!(crate::engine::Conveyor);
+    fmu_shell::export_fmi3!(crate::engine::Conveyor, model_exchange);
 }
 
 /// Test builds only (feature `panic-probe`): panics inside the panic

@@ -91,11 +91,15 @@ def coupled(conveyor_path, controller_path, stop, controller_values, dof=1):
     ctrl = Slave(controller_path, "controller")
     start(conv, dof=dof)
     start(ctrl, **controller_values)
+    return run_pair(conv, ctrl, stop)
+
+
+def run_pair(conv, ctrl, stop):
+    """Steps two started slaves (with get, set, fmu.doStep and close) to
+    `stop`; returns the samples and x_step."""
     x_step = conv.get("x_step")
     rows = []
-    t = 0.0
-    n = round(stop / H)
-    for k in range(n):
+    for k in range(round(stop / H)):
         t = k * H
         bed, locked = conv.get("bed"), conv.get("locked")
         rows.append((t, conv.get("x_conv"), bed, locked, ctrl.get("valve_command")))

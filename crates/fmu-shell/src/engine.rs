@@ -11,7 +11,7 @@ use std::cell::Cell;
 
 use crate::codec::{DecodeError, Reader, Writer};
 use crate::model::{Model, SHELL_CATEGORIES};
-use crate::variables::{lookup, Kind, Variable};
+use crate::variables::{lookup, Causality, Kind, Variable};
 use crate::{Call, Interface, Logger, Phase, Standard, Status};
 
 /// What an engine call sees of its instance: the standard, interface and
@@ -62,6 +62,8 @@ pub struct Envelope {
     pub initialized: bool,
     pub tolerance: f64,
     pub start_time: f64,
+    /// Co-simulation: the time the last step reached.
+    pub last_successful_time: f64,
 }
 
 /// A co-simulation step that could not be completed.
@@ -218,17 +220,29 @@ pub trait ExchangeEngine: Engine {
 }
 
 /// A sampled [`Model`] as an engine: Co-Simulation only, its variables
-/// indexed by value reference, its errors named by the variable.
+/// indexed by value reference, its errors named by the variable. The
+/// independent variable (time) is the communication point the model is at.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Sampled<M>(pub M);
+pub struct Sampled<M> {
+    pub model: M,
+    pub time: f64,
+}
 
 impl<M: Model> Sampled<M> {
-    fn read<T>(vrs: &[u32], values: &mut [T], kind: Kind, mut get: impl FnMut(u32) -> T) -> Result<(), GetError> {
+    fn read<T>(
+        &mut self,
+        vrs: &[u32],
+        values: &mut [T],
+        kind: Kind,
+        get: impl Fn(&M, u32) -> T,
+        time: impl Fn(f64) -> T,
+    ) -> Result<(), GetError> {
         for (&vr, value) in vrs.iter().zip(values) {
-            if !lookup(M::VARIABLES, vr).is_some_and(|v| v.kind == kind) {
-                return Err(GetError::NotOfKind(vr));
-            }
-            *value = get(vr);
+            *value = match lookup(M::VARIABLES, vr) {
+                Some(v) if v.kind == kind && v.causality == Causality::Independent => time(self.time),
+                Some(v) if v.kind == kind => get(&self.model, vr),
+                _ => return Err(GetError::NotOfKind(vr)),
+            };
         }
         Ok(())
     }
@@ -250,48 +264,57 @@ impl<M: Model> Engine for Sampled<M> {
     }
 
     fn new() -> Self {
-        Sampled(M::new())
+        Sampled { model: M::new(), time: 0.0 }
     }
 
     fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), GetError> {
-        Self::read(vrs, values, Kind::Real, |vr| self.0.get_real(vr))
+        self.read(vrs, values, Kind::Real, M::get_real, |t| t)
     }
     fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Result<(), GetError> {
-        Self::read(vrs, values, Kind::Integer, |vr| self.0.get_integer(vr))
+        self.read(vrs, values, Kind::Integer, M::get_integer, |_| unreachable!("the time is a Real"))
     }
     fn get_boolean(&mut self, vrs: &[u32], values: &mut [bool]) -> Result<(), GetError> {
-        Self::read(vrs, values, Kind::Boolean, |vr| self.0.get_boolean(vr))
+        self.read(vrs, values, Kind::Boolean, M::get_boolean, |_| unreachable!("the time is a Real"))
     }
     fn set_real(&mut self, _: &Context, vr: u32, value: f64) -> Result<Status, String> {
-        Self::named(vr, self.0.set_real(vr, value))
+        Self::named(vr, self.model.set_real(vr, value))
     }
     fn set_integer(&mut self, _: &Context, vr: u32, value: i32) -> Result<Status, String> {
-        Self::named(vr, self.0.set_integer(vr, value))
+        Self::named(vr, self.model.set_integer(vr, value))
     }
     fn set_boolean(&mut self, _: &Context, vr: u32, value: bool) -> Result<Status, String> {
-        Self::named(vr, self.0.set_boolean(vr, value))
+        Self::named(vr, self.model.set_boolean(vr, value))
+    }
+
+    fn setup_experiment(&mut self, _tolerance: f64, start_time: f64) {
+        self.time = start_time;
     }
 
     fn initialize(&mut self, _: &Context, start_time: f64, _tolerance: f64) -> Result<(), String> {
-        self.0.initialize(start_time)
+        self.time = start_time;
+        self.model.initialize(start_time)
     }
 
     fn step(&mut self, cx: &Context, t: f64, h: f64, _stop_at_event: bool) -> Result<f64, StepFailure> {
         let result = if cx.enabled(EVENTS) {
             let mut event = |time: f64, text: &str| cx.log(Status::Ok, EVENTS, &format!("t = {time}: {text}"));
-            self.0.step(t, h, Some(&mut event))
+            self.model.step(t, h, Some(&mut event))
         } else {
-            self.0.step(t, h, None)
+            self.model.step(t, h, None)
         };
-        result.map(|()| t + h).map_err(|reason| StepFailure { reached: t, reason })
+        result.map_err(|reason| StepFailure { reached: t, reason })?;
+        self.time = t + h;
+        Ok(self.time)
     }
 
     fn encode(&self, w: &mut Writer) {
-        self.0.encode(w);
+        self.model.encode(w);
     }
 
-    fn decode(r: &mut Reader, _: &Envelope) -> Result<Self, DecodeError> {
-        M::decode(r).map(Sampled)
+    /// The time is the envelope's.
+    fn decode(r: &mut Reader, envelope: &Envelope) -> Result<Self, DecodeError> {
+        let time = if envelope.initialized { envelope.last_successful_time } else { envelope.start_time };
+        M::decode(r).map(|model| Sampled { model, time })
     }
 }
 

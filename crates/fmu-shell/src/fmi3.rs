@@ -19,7 +19,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use fmi_sys::fmi3::*;
 
 use crate::border::{c_string, text, with_handle, Handle, Silent};
-use crate::engine::{Engine, ExchangeEngine};
+use crate::engine::{Engine, EventInfo};
 use crate::fmi2::{saved, store, StateBox};
 use crate::instance::Saved;
 use crate::{CallResult, Fmi3Instance, Interface, Log, Status};
@@ -114,11 +114,11 @@ pub unsafe fn store_snapshot<E: Engine>(slot: *mut fmi3FMUState, value: Saved<E>
 
 /// Both instantiate functions: checks the name and token, creates the instance.
 #[allow(clippy::too_many_arguments)]
-pub unsafe fn instantiate<E: ExchangeEngine>(
+pub unsafe fn instantiate<E: Engine>(
     function: &str,
     instance_name: fmi3String,
     token: fmi3String,
-    interface: Interface,
+    (interface, model_exchange): (Interface, bool),
     flags: (bool, bool),
     logging_on: bool,
     environment: fmi3InstanceEnvironment,
@@ -138,6 +138,9 @@ pub unsafe fn instantiate<E: ExchangeEngine>(
         let name = unsafe { text(instance_name) }.unwrap_or("");
         if name.is_empty() {
             return refuse("instanceName is NULL or empty".into());
+        }
+        if interface == Interface::ModelExchange && !model_exchange {
+            return refuse("this FMU has Co-Simulation only".into());
         }
         // SAFETY: token is NULL or a NUL-terminated string.
         match unsafe { text(token) } {
@@ -159,6 +162,12 @@ pub unsafe fn free_instance<E: Engine>(c: fmi3Instance) {
         let boxed = unsafe { Box::from_raw(c.cast::<Component<E>>()) };
         let _ = catch_unwind(AssertUnwindSafe(move || drop(boxed)));
     }
+}
+
+/// The event update of an engine without Model Exchange: its instances
+/// are co-simulations, whose step handled every event already.
+pub fn no_model_exchange<E: Engine>(_: &mut crate::Instance<E>) -> CallResult<EventInfo> {
+    Ok(EventInfo::QUIET)
 }
 
 /// Writes through out-pointers after checking them all.
@@ -329,12 +338,52 @@ macro_rules! __fmi3_count {
     };
 }
 
-/// Emits every `fmi3*` export of one engine (Co-Simulation with Event Mode
-/// and early return, and Model Exchange); invoke it once in the model
-/// crate's export module.
+/// Emits every `fmi3*` export of one engine: `export_fmi3!(Engine)` for
+/// Co-Simulation (with Event Mode and early return), and
+/// `export_fmi3!(Engine, model_exchange)` for Model Exchange too (the
+/// engine is an [`ExchangeEngine`](crate::ExchangeEngine)). Invoke it once
+/// in a module of the model crate's exports.
 #[macro_export]
 macro_rules! export_fmi3 {
     ($engine:ty) => {
+        $crate::__fmi3_common!($engine, false, $crate::fmi3::no_model_exchange::<$engine>);
+        // What an FMU without Model Exchange answers in its place.
+        $crate::__fmi3_unsupported!($engine, fmi3EnterContinuousTimeMode());
+        $crate::__fmi3_unsupported!($engine, fmi3CompletedIntegratorStep(
+            no_set_fmu_state_prior: fmi3Boolean,
+            enter_event_mode: *mut fmi3Boolean,
+            terminate_simulation: *mut fmi3Boolean
+        ));
+        $crate::__fmi3_unsupported!($engine, fmi3SetTime(time: fmi3Float64));
+        $crate::__fmi3_unsupported!($engine, fmi3SetContinuousStates(x: *const fmi3Float64, nx: usize));
+        $crate::__fmi3_unsupported!($engine, fmi3GetContinuousStateDerivatives(values: *mut fmi3Float64, n: usize));
+        $crate::__fmi3_unsupported!($engine, fmi3GetEventIndicators(values: *mut fmi3Float64, n: usize));
+        $crate::__fmi3_unsupported!($engine, fmi3GetContinuousStates(values: *mut fmi3Float64, n: usize));
+        $crate::__fmi3_unsupported!($engine, fmi3GetNominalsOfContinuousStates(values: *mut fmi3Float64, n: usize));
+        $crate::__fmi3_unsupported!($engine, fmi3GetNumberOfContinuousStates(n: *mut usize));
+        $crate::__fmi3_unsupported!($engine, fmi3GetNumberOfEventIndicators(n: *mut usize));
+        $crate::__fmi3_unsupported!($engine, fmi3GetDirectionalDerivative(
+            unknowns: *const fmi3ValueReference,
+            n_unknowns: usize,
+            knowns: *const fmi3ValueReference,
+            n_knowns: usize,
+            seed: *const fmi3Float64,
+            n_seed: usize,
+            sensitivity: *mut fmi3Float64,
+            n_sensitivity: usize
+        ));
+    };
+    ($engine:ty, model_exchange) => {
+        $crate::__fmi3_common!($engine, true, $crate::Instance::<$engine>::new_discrete_states);
+        $crate::__fmi3_model_exchange!($engine);
+    };
+}
+
+/// The exports both interfaces have (see [`export_fmi3!`]).
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __fmi3_common {
+    ($engine:ty, $model_exchange:expr, $update:expr) => {
         use ::std::ffi::c_char;
         use $crate::border::{slice, slice_mut, text};
         use $crate::fmi2::free_state;
@@ -373,7 +422,7 @@ macro_rules! export_fmi3 {
                     "fmi3InstantiateCoSimulation",
                     instance_name,
                     instantiation_token,
-                    Interface::CoSimulation,
+                    (Interface::CoSimulation, $model_exchange),
                     (event_mode_used, early_return_allowed),
                     logging_on,
                     instance_environment,
@@ -398,7 +447,7 @@ macro_rules! export_fmi3 {
                     "fmi3InstantiateModelExchange",
                     instance_name,
                     instantiation_token,
-                    Interface::ModelExchange,
+                    (Interface::ModelExchange, $model_exchange),
                     (false, false),
                     logging_on,
                     instance_environment,
@@ -488,9 +537,6 @@ macro_rules! export_fmi3 {
         $crate::__fmi3_plain!($engine, fmi3EnterStepMode, |i| status_of(i.enter_step_mode()));
         $crate::__fmi3_plain!($engine, fmi3Terminate, |i| status_of(i.core(Call::Terminate).and_then(|core| core.terminate())));
         $crate::__fmi3_plain!($engine, fmi3Reset, |i| status_of(i.core(Call::Reset).and_then(|core| core.reset())));
-        $crate::__fmi3_plain!($engine, fmi3EnterContinuousTimeMode, |i| status_of(
-            i.core(Call::EnterContinuousTimeMode).and_then(|core| core.enter_continuous_time_mode())
-        ));
         $crate::__fmi3_plain!($engine, fmi3EnterConfigurationMode, |i| to_fmi(i.unsupported("fmi3EnterConfigurationMode")));
         $crate::__fmi3_plain!($engine, fmi3ExitConfigurationMode, |i| to_fmi(i.unsupported("fmi3ExitConfigurationMode")));
         $crate::__fmi3_plain!($engine, fmi3EvaluateDiscreteStates, |i| to_fmi(i.unsupported("fmi3EvaluateDiscreteStates")));
@@ -519,7 +565,7 @@ macro_rules! export_fmi3 {
                         next_event_time_defined => "nextEventTimeDefined",
                         next_event_time => "nextEventTime",
                     );
-                    match instance.update_discrete_states() {
+                    match instance.update_discrete_states($update) {
                         Ok(info) => {
                             *discrete_states_need_update = info.new_discrete_states_needed;
                             *terminate_simulation = info.terminate_simulation;
@@ -908,6 +954,18 @@ macro_rules! export_fmi3 {
             }
         }
 
+    };
+}
+
+/// The Model Exchange exports (see [`export_fmi3!`]).
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __fmi3_model_exchange {
+    ($engine:ty) => {
+        // The imports of `__fmi3_common`.
+        $crate::__fmi3_plain!($engine, fmi3EnterContinuousTimeMode, |i| status_of(
+            i.core(Call::EnterContinuousTimeMode).and_then(|core| core.enter_continuous_time_mode())
+        ));
         // ---------------------------------------------------------------------------
         // Model exchange
 

@@ -659,7 +659,7 @@ pub fn decode<E: Engine>(bytes: &[u8]) -> Result<Saved<E>, DecodeError> {
         }
         Interface::ModelExchange => matches!(phase, Phase::EventMode | Phase::ContinuousTimeMode | Phase::Terminated),
     };
-    let envelope = Envelope { standard, interface, initialized, tolerance, start_time };
+    let envelope = Envelope { standard, interface, initialized, tolerance, start_time, last_successful_time };
     let engine = E::decode(&mut r, &envelope)?;
     if !r.is_empty() {
         return Err("trailing bytes after the state".into());

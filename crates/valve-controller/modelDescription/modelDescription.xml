@@ -50,6 +50,8 @@
       description="the bed the controller drives to or holds"><Integer/></ScalarVariable>
     <!-- 13 --><ScalarVariable name="stage" valueReference="12" causality="output" variability="discrete" initial="calculated"
       description="0: driving, 1: pausing, 2: resting (program 1: done; program 2: holding the requested bed)"><Integer/></ScalarVariable>
+    <!-- 14 --><ScalarVariable name="time" valueReference="13" causality="independent" variability="continuous"
+      description="simulation time: the last communication point"><Real unit="s"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>

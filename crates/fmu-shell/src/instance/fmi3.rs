@@ -156,6 +156,20 @@ impl<E: Engine> Fmi3Instance<E> {
         Ok(())
     }
 
+    /// Model Exchange: the engine's event iteration (`model_exchange`).
+    /// Co-simulation: the step already handled the event; nothing is left
+    /// to update.
+    pub fn update_discrete_states(
+        &mut self,
+        model_exchange: fn(&mut Instance<E>) -> CallResult<EventInfo>,
+    ) -> CallResult<EventInfo> {
+        let core = self.core(Call::NewDiscreteStates)?;
+        match core.interface() {
+            Interface::ModelExchange => model_exchange(core),
+            Interface::CoSimulation => Ok(EventInfo::QUIET),
+        }
+    }
+
     /// fmi3DoStep: with earlyReturnAllowed and eventModeUsed it ends at the
     /// first zone edge or spool rest on the way and asks for Event Mode.
     pub fn do_step(&mut self, current: f64, step: f64) -> CallResult<StepResult> {
@@ -182,16 +196,6 @@ impl<E: Engine> Fmi3Instance<E> {
 }
 
 impl<E: ExchangeEngine> Fmi3Instance<E> {
-    /// Model Exchange: the engine's event iteration. Co-simulation: the
-    /// step already handled the event; nothing is left to update.
-    pub fn update_discrete_states(&mut self) -> CallResult<EventInfo> {
-        let core = self.core(Call::NewDiscreteStates)?;
-        match core.interface() {
-            Interface::ModelExchange => core.new_discrete_states(),
-            Interface::CoSimulation => Ok(EventInfo::QUIET),
-        }
-    }
-
     pub fn number_of(&mut self, function: Function) -> CallResult<usize> {
         self.check(function)?;
         Ok(match function {
