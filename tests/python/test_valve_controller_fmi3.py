@@ -19,9 +19,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
-from test_valve_controller import CONTROLLER, H, PITCH, X_TOL, coupled, rests, run_pair
-
-CONTROLLER3 = CONTROLLER.with_name("ValveController-fmi3.fmu")
+from test_valve_controller import H, PITCH, X_TOL, coupled, rests, run_pair
 
 
 class Slave3:
@@ -62,10 +60,11 @@ class Slave3:
 
 
 @pytest.fixture(scope="module")
-def controller3_path():
-    if not CONTROLLER3.is_file():
-        pytest.fail(f"{CONTROLLER3} not found: build it with `bash scripts/build_fmu.sh`", pytrace=False)
-    return CONTROLLER3
+def controller3_path(controller_path):
+    path = controller_path.with_name("ValveController-fmi3.fmu")
+    if not path.is_file():
+        pytest.fail(f"{path} not found: build it with `bash scripts/build_fmu.sh`", pytrace=False)
+    return path
 
 
 @pytest.fixture(scope="module")
@@ -76,10 +75,10 @@ def conveyor3_path(fmu_path):
     return path
 
 
-def test_validates_and_declares_what_the_fmi2_description_does(controller3_path):
+def test_validates_and_declares_what_the_fmi2_description_does(controller_path, controller3_path):
     assert validate_fmu(str(controller3_path)) == []
     fmi3 = read_model_description(str(controller3_path))
-    fmi2 = read_model_description(str(CONTROLLER))
+    fmi2 = read_model_description(str(controller_path))
     assert fmi3.fmiVersion == "3.0" and fmi3.guid == fmi2.guid
     types = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
     assert [(v.name, v.valueReference, v.causality, types[v.type], v.start) for v in fmi2.modelVariables] == \
@@ -95,14 +94,15 @@ def coupled3(conveyor_path, controller_path, stop, dof=1):
     return run_pair(conv, ctrl, stop)
 
 
-def test_coupled_through_fmi3_rests_on_beds_as_through_fmi2(fmu_path, conveyor3_path, controller3_path):
+def test_coupled_through_fmi3_rests_on_beds_as_through_fmi2(fmu_path, controller_path, conveyor3_path,
+                                                             controller3_path):
     rows, x_step = coupled3(conveyor3_path, controller3_path, 20.0)
     assert abs(x_step - PITCH) < 1e-4
     stops = rests(rows)
     assert [bed for _, _, bed in stops] == [1, 2, 3], stops
     for t, x, bed in stops:
         assert abs(x - bed * x_step) <= X_TOL, f"t = {t}: bed {bed}, x off by {x - bed * x_step:.3e} m"
-    rows2, _ = coupled(fmu_path, CONTROLLER, 20.0, {})
+    rows2, _ = coupled(fmu_path, controller_path, 20.0, {})
     assert [r[4] for r in rows] == [r[4] for r in rows2]
 
 
