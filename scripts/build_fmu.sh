@@ -9,9 +9,10 @@
 # dist/ValveController.fmu (FMI 2.0 Co-Simulation, the loading program on the
 # same FMI shell: binaries/linux64 and binaries/win64, built alike; its
 # aarch64 library is built and tested too, but FMI 2.0 names no folder for
-# it). Every binary is also kept in dist/binaries/<FMI 3.0 platform>/. Also
-# builds the native runner of design studies, target/release/study-runner
-# (scripts/sweep.py).
+# it) and dist/ValveController-fmi3.fmu (FMI 3.0 Co-Simulation from the same
+# libraries: x86_64-linux, x86_64-windows, aarch64-linux). Every binary is
+# also kept in dist/binaries/<FMI 3.0 platform>/. Also builds the native
+# runner of design studies, target/release/study-runner (scripts/sweep.py).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 for arg in "$@"; do
@@ -42,15 +43,21 @@ binaries_of() { # binaries_of MODEL_IDENTIFIER
 }
 mapfile -t binaries < <(binaries_of ShellConveyor)
 cargo run --release --locked -q -p fmu-package -- modelDescription dist/ShellConveyor.fmu "${binaries[@]}"
-fmi3_description=$(cargo build --release --locked -p shell_conveyor --message-format=json 2>/dev/null |
-  .venv/bin/python -c 'import json, sys
+# The FMI 3.0 model description the build script of package $1 generated.
+fmi3_description() {
+  cargo build --release --locked -p "$1" --message-format=json 2>/dev/null |
+    .venv/bin/python -c 'import json, sys
 for line in sys.stdin:
     m = json.loads(line)
-    if m.get("reason") == "build-script-executed" and "#shell_conveyor@" in m["package_id"]:
-        print(m["out_dir"] + "/fmi3/modelDescription.xml")')
-cargo run --release --locked -q -p fmu-package -- --description "$fmi3_description" \
+    if m.get("reason") == "build-script-executed" and "#" + sys.argv[1] + "@" in m["package_id"]:
+        print(m["out_dir"] + "/fmi3/modelDescription.xml")' "$1"
+}
+cargo run --release --locked -q -p fmu-package -- --description "$(fmi3_description shell_conveyor)" \
   modelDescription dist/ShellConveyor-fmi3.fmu "${binaries[@]}"
 # The loading program's controller, on the same shell (crates/valve-controller).
 mapfile -t binaries < <(binaries_of ValveController)
 cargo run --release --locked -q -p fmu-package -- crates/valve-controller/modelDescription dist/ValveController.fmu \
   "${binaries[@]}"
+# Its FMI 3.0 variant: the same libraries, the description its build script generates.
+cargo run --release --locked -q -p fmu-package -- --description "$(fmi3_description valve_controller)" \
+  crates/valve-controller/modelDescription dist/ValveController-fmi3.fmu "${binaries[@]}"

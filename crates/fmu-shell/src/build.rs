@@ -26,31 +26,68 @@ pub fn attributes(element: &BytesStart) -> BTreeMap<String, String> {
         .collect()
 }
 
-fn pascal(text: &str) -> String {
+/// What [`walk`] meets in a model description.
+#[derive(Debug)]
+pub enum Item<'a> {
+    /// An element with its attributes; `empty` if it has no content.
+    Element { name: &'a str, attrs: BTreeMap<String, String>, empty: bool },
+    /// The end of an element with content.
+    End(&'a str),
+}
+
+/// Hands every element and end tag of `text` to `visit`, in document order;
+/// panics on malformed XML.
+pub fn walk(text: &str, mut visit: impl FnMut(Item)) {
+    let mut reader = Reader::from_str(text);
+    loop {
+        let event = reader.read_event().expect("malformed XML");
+        match &event {
+            Event::Start(e) | Event::Empty(e) => {
+                let name: String = e.name().as_ref().to_owned();
+                let empty = matches!(event, Event::Empty(_));
+                visit(Item::Element { name: &name, attrs: attributes(e), empty });
+            }
+            Event::End(e) => {
+                let name: String = e.name().as_ref().to_owned();
+                visit(Item::End(&name));
+            }
+            Event::Eof => break,
+            _ => {}
+        }
+    }
+}
+
+/// FMI's camelCase causality or variability as the variant of
+/// [`crate::variables`] it names.
+pub fn pascal(text: &str) -> String {
     let mut c = text.chars();
     c.next().map(|first| first.to_uppercase().chain(c).collect()).unwrap_or_default()
+}
+
+/// One row of a [`crate::variables::Variable`] table, as Rust source (the
+/// generated code has `Kind`, `Causality` and `Variability` in scope).
+pub fn variable_row(name: &str, vr: u32, kind: &str, causality: &str, variability: &str, unit: &str) -> String {
+    format!(
+        "Variable {{ name: {name:?}, vr: {vr}, kind: Kind::{kind}, causality: Causality::{}, \
+         variability: Variability::{}, unit: {unit:?} }},",
+        pascal(causality),
+        pascal(variability)
+    )
 }
 
 /// The Rust source of the variable table of the model description `text`;
 /// panics with the reason on any inconsistency. `version` is the crate's.
 pub fn generate(text: &str, version: &str) -> String {
-    let mut reader = Reader::from_str(text);
     let mut out = String::new();
     let mut rows = Vec::new();
     let mut consts = Vec::new();
     let mut categories = Vec::new();
     let mut current: Option<BTreeMap<String, String>> = None;
     let (mut guid, mut identifier) = (String::new(), String::new());
-    loop {
-        let event = reader.read_event().expect("malformed XML");
-        let element = match &event {
-            Event::Start(e) | Event::Empty(e) => e,
-            Event::Eof => break,
-            _ => continue,
-        };
-        let attrs = attributes(element);
+    walk(text, |item| {
+        let Item::Element { name: element, attrs, .. } = item else { return };
         let attr = |key: &str| attrs.get(key).cloned();
-        match element.name().as_ref() {
+        match element {
             "fmiModelDescription" => {
                 assert_eq!(attr("fmiVersion").as_deref(), Some("2.0"), "fmiVersion must be 2.0");
                 guid = attr("guid").expect("guid missing");
@@ -61,8 +98,7 @@ pub fn generate(text: &str, version: &str) -> String {
             "Category" => categories.push(attr("name").expect("Category without name")),
             "ScalarVariable" => current = Some(attrs.clone()),
             kind @ ("Real" | "Integer" | "Boolean") => {
-                let Some(var) = current.take() else { continue };
-                let kind = kind.to_string();
+                let Some(var) = current.take() else { return };
                 let name = var["name"].clone();
                 let vr: u32 = var["valueReference"].parse().expect("valueReference must be an unsigned integer");
                 assert_eq!(vr as usize, rows.len(), "{name}: value references must be 0, 1, 2... in order");
@@ -71,22 +107,14 @@ pub fn generate(text: &str, version: &str) -> String {
                 let unit = attr("unit").unwrap_or_default();
                 assert!(kind != "Real" || !unit.is_empty(), "{name}: a Real needs a unit");
                 assert!(var.contains_key("description"), "{name}: a description is missing");
-                let causality = match causality {
-                    "calculatedParameter" => "CalculatedParameter".to_string(),
-                    other => pascal(other),
-                };
-                rows.push(format!(
-                    "    Variable {{ name: {name:?}, vr: {vr}, kind: Kind::{kind}, causality: Causality::{causality}, \
-                     variability: Variability::{}, unit: {unit:?} }},",
-                    pascal(variability)
-                ));
+                rows.push(format!("    {}", variable_row(&name, vr, kind, causality, variability, &unit)));
                 let constant: String =
                     name.chars().map(|c| if c.is_alphanumeric() { c.to_ascii_uppercase() } else { '_' }).collect();
                 consts.push(format!("    pub const {constant}: u32 = {vr};"));
             }
             _ => {}
         }
-    }
+    });
     assert!(
         categories.len() >= SHELL_CATEGORIES.len() && categories[..SHELL_CATEGORIES.len()] == SHELL_CATEGORIES,
         "the log categories must start with {SHELL_CATEGORIES:?}"
@@ -99,5 +127,127 @@ pub fn generate(text: &str, version: &str) -> String {
     writeln!(out, "pub const VARIABLES: &[Variable] = &[\n{}\n];", rows.join("\n")).unwrap();
     writeln!(out, "/// The value reference of each variable, by name.").unwrap();
     writeln!(out, "pub mod vr {{\n{}\n}}", consts.join("\n")).unwrap();
+    out
+}
+
+fn xml_escape(text: &str) -> String {
+    text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+/// The source text of the element `tag` of `text`, from its start tag to its end.
+pub fn section(text: &str, tag: &str) -> String {
+    let start = text.find(&format!("<{tag}")).unwrap_or_else(|| panic!("no {tag}"));
+    let closing = format!("</{tag}>");
+    let end = match text[start..].find(&closing) {
+        Some(i) => start + i + closing.len(),
+        None => start + text[start..].find("/>").expect("unterminated element") + 2,
+    };
+    text[start..end].to_string()
+}
+
+/// A ScalarVariable's attributes, its type element's name and attributes.
+type Declared = (BTreeMap<String, String>, String, BTreeMap<String, String>);
+
+/// The FMI 3.0 model description of a Co-Simulation model (a sampled
+/// [`crate::Model`], without Event Mode) from its FMI 2.0 one `text`: the
+/// same variables with FMI 3.0's types, units, log categories and default
+/// experiment as written there; `tool` is the generationTool.
+pub fn fmi3_co_simulation(text: &str, tool: &str) -> String {
+    let mut root = BTreeMap::new();
+    let mut co_simulation = BTreeMap::new();
+    let mut variables: Vec<Declared> = Vec::new();
+    let mut current: Option<BTreeMap<String, String>> = None;
+    let mut section_name = String::new();
+    let mut unknowns: Vec<(&'static str, usize, Option<String>)> = Vec::new();
+    walk(text, |item| match item {
+        Item::Element { name, attrs, .. } => match name {
+            "fmiModelDescription" => root = attrs,
+            "CoSimulation" => co_simulation = attrs,
+            "ScalarVariable" => current = Some(attrs),
+            "Real" | "Integer" | "Boolean" => {
+                let variable = current.take().expect("a type element outside a ScalarVariable");
+                variables.push((variable, name.to_owned(), attrs));
+            }
+            "Outputs" | "InitialUnknowns" | "Derivatives" => section_name = name.to_owned(),
+            "Unknown" => {
+                let element = match section_name.as_str() {
+                    "Outputs" => "Output",
+                    "InitialUnknowns" => "InitialUnknown",
+                    other => panic!("{other}: a Co-Simulation model without Model Exchange has none"),
+                };
+                let index = attrs["index"].parse().expect("index");
+                unknowns.push((element, index, attrs.get("dependencies").cloned()));
+            }
+            _ => {}
+        },
+        Item::End(_) => {}
+    });
+    let get = |attrs: &BTreeMap<String, String>, key: &str| attrs.get(key).map(|v| xml_escape(v));
+    let vr_of = |index: usize| variables[index - 1].0["valueReference"].clone();
+    let mut out = String::new();
+    let w = &mut out;
+    writeln!(w, r#"<?xml version="1.0" encoding="UTF-8"?>"#).unwrap();
+    writeln!(w, "<!-- Generated by the build script from the FMI 2.0 model description. Do not edit. -->").unwrap();
+    write!(w, r#"<fmiModelDescription fmiVersion="3.0""#).unwrap();
+    for (fmi3, fmi2) in [
+        ("modelName", "modelName"),
+        ("instantiationToken", "guid"),
+        ("description", "description"),
+        ("version", "version"),
+        ("author", "author"),
+        ("copyright", "copyright"),
+        ("license", "license"),
+    ] {
+        if let Some(value) = get(&root, fmi2) {
+            write!(w, r#" {fmi3}="{value}""#).unwrap();
+        }
+    }
+    writeln!(w, r#" generationTool="{tool}" variableNamingConvention="flat">"#).unwrap();
+    let flag = |key: &str| get(&co_simulation, key).unwrap_or_else(|| "false".into());
+    writeln!(
+        w,
+        r#"  <CoSimulation modelIdentifier="{}" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="{}" canSerializeFMUState="{}" providesDirectionalDerivative="false" canHandleVariableCommunicationStepSize="{}" maxOutputDerivativeOrder="0" hasEventMode="false" mightReturnEarlyFromDoStep="false" canReturnEarlyAfterIntermediateUpdate="false" providesIntermediateUpdate="false"/>"#,
+        get(&co_simulation, "modelIdentifier").expect("modelIdentifier missing"),
+        flag("canGetAndSetFMUstate"),
+        flag("canSerializeFMUstate"),
+        flag("canHandleVariableCommunicationStepSize"),
+    )
+    .unwrap();
+    for tag in ["UnitDefinitions", "LogCategories", "DefaultExperiment"] {
+        writeln!(w, "  {}", section(text, tag)).unwrap();
+    }
+    writeln!(w, "  <ModelVariables>").unwrap();
+    for (variable, kind, attrs) in &variables {
+        let element = match kind.as_str() {
+            "Real" => "Float64",
+            "Integer" => "Int32",
+            _ => "Boolean",
+        };
+        write!(w, r#"    <{element}"#).unwrap();
+        for key in ["name", "valueReference", "description", "causality", "variability", "initial"] {
+            if let Some(value) = get(variable, key) {
+                write!(w, r#" {key}="{value}""#).unwrap();
+            }
+        }
+        for key in ["unit", "displayUnit", "min", "max", "start"] {
+            if let Some(value) = get(attrs, key) {
+                write!(w, r#" {key}="{value}""#).unwrap();
+            }
+        }
+        writeln!(w, "/>").unwrap();
+    }
+    writeln!(w, "  </ModelVariables>").unwrap();
+    writeln!(w, "  <ModelStructure>").unwrap();
+    for (element, index, dependencies) in &unknowns {
+        write!(w, r#"    <{element} valueReference="{}""#, vr_of(*index)).unwrap();
+        if let Some(dependencies) = dependencies {
+            let vrs: Vec<String> =
+                dependencies.split_whitespace().map(|d| vr_of(d.parse().expect("dependencies are indices"))).collect();
+            write!(w, r#" dependencies="{}""#, vrs.join(" ")).unwrap();
+        }
+        writeln!(w, "/>").unwrap();
+    }
+    writeln!(w, "  </ModelStructure>").unwrap();
+    writeln!(w, "</fmiModelDescription>").unwrap();
     out
 }
