@@ -5,7 +5,7 @@
 <fmiModelDescription fmiVersion="2.0" modelName="ShellConveyor"
   guid="{32f9fadb-9c76-4041-a0ca-15cf414c0cb3}"
   description="Hydraulic drive of a shell conveyor with a Maltese cross (Geneva drive), 1-DOF and 2-DOF models"
-  version="0.2.0" author="The ShellConveyor FMU authors" copyright="Copyright (c) 2026 The ShellConveyor FMU authors"
+  version="0.3.0" author="The ShellConveyor FMU authors" copyright="Copyright (c) 2026 The ShellConveyor FMU authors"
   license="MIT License; see documentation/licenses/LICENSE.txt" generationTool="shell_conveyor" variableNamingConvention="flat" numberOfEventIndicators="2">
   <ModelExchange modelIdentifier="ShellConveyor" needsExecutionTool="false"
     completedIntegratorStepNotNeeded="false" canBeInstantiatedOnlyOncePerProcess="false"

@@ -4,7 +4,7 @@
 <fmiModelDescription fmiVersion="2.0" modelName="ValveController"
   guid="{6b0e3c52-1d7a-4f0e-9a53-2c4f1d8e7a10}"
   description="Loading program of the shell conveyor: a sampled discrete controller of its valve command (stop-and-go, or bring a requested bed to the rammer)"
-  version="0.1.0" author="The ShellConveyor FMU authors" copyright="Copyright (c) 2026 The ShellConveyor FMU authors"
+  version="0.2.0" author="The ShellConveyor FMU authors" copyright="Copyright (c) 2026 The ShellConveyor FMU authors"
   license="MIT License" generationTool="valve_controller" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="ValveController" needsExecutionTool="false"
     canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0"
