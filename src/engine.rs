@@ -8,6 +8,7 @@
 use fmu_shell::codec::{DecodeError, Reader, Writer};
 use fmu_shell::engine::Envelope;
 use fmu_shell::instance::describe;
+use fmu_shell::model::Category;
 use fmu_shell::variables::Variable;
 use fmu_shell::{Context, Engine, EventInfo, ExchangeEngine, GetError, Interface, Phase, Refusal, Status, StepFailure};
 
@@ -21,15 +22,27 @@ use crate::variables::{
     MODEL_IDENTIFIER, TABLE,
 };
 
-/// Log categories of the model description, by position.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Category {
-    Events = 0,
-    Warning = 1,
-    Error = 2,
-    SolverStatistics = 3,
-    Discard = 4,
-    Fatal = 5,
+/// The conveyor's own category beside the shell's, by its position in the
+/// model description.
+const SOLVER_STATISTICS: usize = position(&LOG_CATEGORIES, "logSolverStatistics");
+
+/// The position of `name` in `names` (a missing name fails the build).
+const fn position(names: &[&str], name: &str) -> usize {
+    let mut i = 0;
+    while i < names.len() {
+        let (a, b) = (names[i].as_bytes(), name.as_bytes());
+        if a.len() == b.len() {
+            let mut j = 0;
+            while j < a.len() && a[j] == b[j] {
+                j += 1;
+            }
+            if j == a.len() {
+                return i;
+            }
+        }
+        i += 1;
+    }
+    panic!("a log category the model description does not declare")
 }
 
 /// What the instance says once in its life ([`Context::first_time`]).
@@ -44,10 +57,6 @@ fn dof_of(value: i32) -> Option<Dof> {
         2 => Some(Dof::Two),
         _ => None,
     }
-}
-
-fn log(cx: &Context, status: Status, category: Category, message: &str) {
-    cx.log(status, category as usize, message);
 }
 
 /// The conveyor behind one instance: parameters and inputs as set, the
@@ -181,7 +190,7 @@ impl Conveyor {
         *status = (*status).max(Status::Warning);
         if cx.first_time(NORMAL_FORCE_CLAMPED) {
             let message = format!("F_N = {value} is negative and is clamped to 0: no friction while the conveyor lifts off its guides (said once per instance)");
-            log(cx, Status::Warning, Category::Warning, &message);
+            cx.log_to(Status::Warning, Category::Warning, &message);
         }
         0.0
     }
@@ -208,9 +217,7 @@ impl Conveyor {
             status = Status::Warning;
             if !self.clamp_warned {
                 self.clamp_warned = true;
-                log(
-                    cx,
-                    Status::Warning,
+                cx.log_to(Status::Warning,
                     Category::Warning,
                     &format!("valve_command = {value} is outside [-1, 1] and is clamped to {clamped} (said once per instance)"),
                 );
@@ -225,7 +232,7 @@ impl Conveyor {
                     "valve_command = {clamped} set in Continuous-Time Mode at t = {}: held until the next event",
                     self.exchange.map_or(f64::NAN, |e| e.t)
                 );
-                log(cx, Status::Ok, Category::Events, &message);
+                cx.log_to(Status::Ok, Category::Events, &message);
             }
             self.inputs.valve_command = clamped;
             return status;
@@ -237,7 +244,7 @@ impl Conveyor {
     /// [`Simulation::advance`], logging the events on the way and the solver's work.
     #[inline(never)]
     fn advance_logged(&mut self, cx: &Context, target: f64, stop_at_event: bool) -> Result<f64, SimulationError> {
-        let log_events = cx.enabled(Category::Events as usize);
+        let log_events = cx.wants(Category::Events);
         let mut events: Vec<Event> = Vec::new();
         let simulation = self.simulation.as_mut().expect("checked by the caller");
         let result = simulation.advance(target, stop_at_event, &mut |event| {
@@ -246,15 +253,13 @@ impl Conveyor {
             }
         });
         for event in events {
-            log(cx, Status::Ok, Category::Events, &describe_event(event));
+            cx.log_to(Status::Ok, Category::Events, &describe_event(event));
         }
         let simulation = self.simulation.as_ref().expect("checked by the caller");
-        if cx.enabled(Category::SolverStatistics as usize) {
+        if cx.enabled(SOLVER_STATISTICS) {
             let stats = simulation.stats();
-            log(
-                cx,
-                Status::Ok,
-                Category::SolverStatistics,
+            cx.log(Status::Ok,
+                SOLVER_STATISTICS,
                 &format!(
                     "t = {target}: {} steps accepted, {} rejected, {} right-hand sides, {} Jacobians, {} LU, {} events; integrator at {}",
                     stats.accepted_steps,
@@ -432,7 +437,7 @@ impl Engine for Conveyor {
     fn step(&mut self, cx: &Context, t: f64, h: f64, stop_at_event: bool) -> Result<f64, StepFailure> {
         self.cached_outputs = None;
         let target = t + h;
-        let result = if cx.enabled(Category::Events as usize) || cx.enabled(Category::SolverStatistics as usize) {
+        let result = if cx.wants(Category::Events) || cx.enabled(SOLVER_STATISTICS) {
             if self.simulation.is_none() {
                 return Err(StepFailure { reached: t, reason: "no simulation (internal state error)".into() });
             }
@@ -550,11 +555,11 @@ impl ExchangeEngine for Conveyor {
             } else {
                 Event::ValveAtRest { t, opening: valve.u0, centred: valve.is_centred() }
             };
-            log(cx, Status::Ok, Category::Events, &describe_event(event));
+            cx.log_to(Status::Ok, Category::Events, &describe_event(event));
         }
         if update.zone_changed {
             let event = Event::Zone { t, engaged: Cross::is_engaged(mode.zone), passes };
-            log(cx, Status::Ok, Category::Events, &describe_event(event));
+            cx.log_to(Status::Ok, Category::Events, &describe_event(event));
         }
         Ok(EventInfo {
             // Also where the right-hand side jumps: importers restart their

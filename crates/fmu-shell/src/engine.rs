@@ -10,7 +10,7 @@
 use std::cell::Cell;
 
 use crate::codec::{DecodeError, Reader, Writer};
-use crate::model::{Model, SHELL_CATEGORIES};
+use crate::model::{Category, Model};
 use crate::variables::{lookup, Causality, Kind, Variable};
 use crate::{Call, Interface, Logger, Phase, Standard, Status};
 
@@ -22,6 +22,8 @@ pub struct Context<'a> {
     pub interface: Interface,
     pub phase: Phase,
     pub(crate) logger: &'a Logger,
+    /// The positions of the shell's categories among the engine's.
+    pub(crate) categories: &'a [usize; 5],
     /// One bit per message an instance says once in its life.
     pub(crate) said: &'a Cell<u64>,
 }
@@ -37,6 +39,17 @@ impl Context<'_> {
     /// Logs through the importer (warnings and errors always).
     pub fn log(&self, status: Status, index: usize, message: &str) {
         self.logger.log(status, index, message);
+    }
+
+    /// Whether messages of one of the shell's categories are wanted.
+    #[inline]
+    pub fn wants(&self, category: Category) -> bool {
+        self.logger.enabled(self.categories[category as usize])
+    }
+
+    /// Logs to one of the shell's categories (warnings and errors always).
+    pub fn log_to(&self, status: Status, category: Category, message: &str) {
+        self.logger.log(status, self.categories[category as usize], message);
     }
 
     /// True the first time it is asked for `bit` (0..64) in the instance's
@@ -126,7 +139,7 @@ pub trait Engine: Clone + std::fmt::Debug + 'static {
     const MODEL_IDENTIFIER: &'static str;
     const GUID: &'static str;
     /// The log categories of the model description; the shell's
-    /// ([`SHELL_CATEGORIES`]) among them.
+    /// ([`crate::model::SHELL_CATEGORIES`]) among them.
     const LOG_CATEGORIES: &'static [&'static str];
     /// The version of [`Engine::encode`]'s format: a saved state of another
     /// version is refused.
@@ -296,8 +309,9 @@ impl<M: Model> Engine for Sampled<M> {
     }
 
     fn step(&mut self, cx: &Context, t: f64, h: f64, _stop_at_event: bool) -> Result<f64, StepFailure> {
-        let result = if cx.enabled(EVENTS) {
-            let mut event = |time: f64, text: &str| cx.log(Status::Ok, EVENTS, &format!("t = {time}: {text}"));
+        let result = if cx.wants(Category::Events) {
+            let mut event =
+                |time: f64, text: &str| cx.log_to(Status::Ok, Category::Events, &format!("t = {time}: {text}"));
             self.model.step(t, h, Some(&mut event))
         } else {
             self.model.step(t, h, None)
@@ -317,7 +331,3 @@ impl<M: Model> Engine for Sampled<M> {
         M::decode(r).map(|model| Sampled { model, time })
     }
 }
-
-/// A sampled model's events category: the first of [`SHELL_CATEGORIES`].
-const EVENTS: usize = 0;
-const _: () = assert!(SHELL_CATEGORIES.len() == 5);

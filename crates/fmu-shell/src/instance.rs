@@ -120,6 +120,7 @@ impl<E: Engine> Instance<E> {
             interface: s.interface,
             phase: s.phase,
             logger: &self.logger,
+            categories: &self.categories,
             said: &self.said,
         };
         (cx, &mut s.engine)

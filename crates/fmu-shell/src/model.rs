@@ -7,8 +7,9 @@
 use crate::codec::{DecodeError, Reader, Writer};
 use crate::variables::Variable;
 
-/// The positions of the categories the shell logs to, in the model's
-/// [`Model::LOG_CATEGORIES`] (the build script checks the names).
+/// The categories the shell logs to, in the order of [`SHELL_CATEGORIES`];
+/// an instance finds each by name among the model's
+/// [`Model::LOG_CATEGORIES`] (the build script checks that all are there).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Category {
     Events = 0,
@@ -33,7 +34,7 @@ pub trait Model: Clone + std::fmt::Debug + 'static {
     const GUID: &'static str;
     /// The variable table generated from the model description.
     const VARIABLES: &'static [Variable];
-    /// The log categories of the model description, [`SHELL_CATEGORIES`] first.
+    /// The log categories of the model description, [`SHELL_CATEGORIES`] among them.
     const LOG_CATEGORIES: &'static [&'static str];
     /// The version of [`Model::encode`]'s format: a saved state of another
     /// version is refused.
