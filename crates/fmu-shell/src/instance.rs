@@ -242,9 +242,7 @@ impl<E: Engine> Instance<E> {
     }
 
     pub fn enter_initialization_mode(&mut self) -> CallResult<()> {
-        self.check(Call::EnterInitializationMode)?;
-        self.state.phase = Phase::InitializationMode;
-        Ok(())
+        self.enter(Call::EnterInitializationMode, Phase::InitializationMode)
     }
 
     pub fn exit_initialization_mode(&mut self) -> CallResult<()> {
@@ -267,8 +265,13 @@ impl<E: Engine> Instance<E> {
     }
 
     pub fn terminate(&mut self) -> CallResult<()> {
-        self.check(Call::Terminate)?;
-        self.state.phase = Phase::Terminated;
+        self.enter(Call::Terminate, Phase::Terminated)
+    }
+
+    /// A call whose whole work is to move to `phase`.
+    fn enter(&mut self, call: Call, phase: Phase) -> CallResult<()> {
+        self.check(call)?;
+        self.state.phase = phase;
         Ok(())
     }
 

@@ -22,15 +22,11 @@ impl<E: ExchangeEngine> Instance<E> {
     }
 
     pub fn enter_event_mode(&mut self) -> CallResult<()> {
-        self.check(Call::EnterEventMode)?;
-        self.state.phase = Phase::EventMode;
-        Ok(())
+        self.enter(Call::EnterEventMode, Phase::EventMode)
     }
 
     pub fn enter_continuous_time_mode(&mut self) -> CallResult<()> {
-        self.check(Call::EnterContinuousTimeMode)?;
-        self.state.phase = Phase::ContinuousTimeMode;
-        Ok(())
+        self.enter(Call::EnterContinuousTimeMode, Phase::ContinuousTimeMode)
     }
 
     /// The event iteration at the current time.
