@@ -69,11 +69,19 @@ linux_headers() { # linux_headers RUST_TARGET
   esac
 }
 
-clean() { # clean PACKAGE RUST_TARGET: drop this package's artifacts, keep std and the dependencies
+# The workspace's own crates that the models link. Cargo names a path
+# crate's artifacts without the checkout's path, so in the shared target
+# directory another checkout's build of them looks fresh here: they are
+# rebuilt from this tree with the model.
+linked_workspace_crates=(fmu-shell)
+
+clean() { # clean PACKAGE RUST_TARGET: drop this tree's crates' artifacts, keep std and the dependencies
+  local packages=(-p "$1")
+  for crate in "${linked_workspace_crates[@]}"; do packages+=(-p "$crate"); done
   if has_rustup_target "$2"; then
-    cargo clean -q --release -p "$1" --target "$2"
+    cargo clean -q --release "${packages[@]}" --target "$2"
   else
-    PATH="/usr/bin:$PATH" RUSTC=/usr/bin/rustc /usr/bin/cargo clean -q --release -p "$1" --target "$2"
+    PATH="/usr/bin:$PATH" RUSTC=/usr/bin/rustc /usr/bin/cargo clean -q --release "${packages[@]}" --target "$2"
   fi
 }
 
