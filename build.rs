@@ -482,6 +482,7 @@ fn generate(description: &Description) -> String {
     writeln!(w, "];").unwrap();
     writeln!(w, "impl Var {{").unwrap();
     writeln!(w, "    /// The variable with this value reference, if any.").unwrap();
+    writeln!(w, "    #[inline(always)]").unwrap();
     writeln!(w, "    pub const fn from_vr(vr: u32) -> Option<Var> {{").unwrap();
     writeln!(w, "        match vr {{").unwrap();
     for variable in &description.variables {

@@ -67,7 +67,7 @@ trait Conveyor<const N: usize>: OdeSystem<N> + Copy {
     fn plant_mut(&mut self) -> &mut Plant;
     fn phi(y: &SVector<f64, N>) -> f64;
     fn set_phi(y: &mut SVector<f64, N>, phi: f64);
-    fn outputs(&self, t: f64, y: &SVector<f64, N>) -> Outputs;
+    fn outputs_in(&self, mode: &Mode, t: f64, y: &SVector<f64, N>) -> Outputs;
 }
 
 macro_rules! conveyor_impl {
@@ -91,8 +91,8 @@ macro_rules! conveyor_impl {
             fn set_phi(y: &mut SVector<f64, $n>, phi: f64) {
                 <$model>::set_phi(y, phi)
             }
-            fn outputs(&self, t: f64, y: &SVector<f64, $n>) -> Outputs {
-                <$model>::outputs(self, t, y)
+            fn outputs_in(&self, mode: &Mode, t: f64, y: &SVector<f64, $n>) -> Outputs {
+                <$model>::outputs_in(self, mode, t, y)
             }
         }
     };
@@ -200,9 +200,7 @@ impl<M: Conveyor<N>, I: Integrator<N>, const N: usize> Run<M, I, N> {
 
     fn outputs(&self, t: f64) -> Outputs {
         let (mode, y) = self.state_at(t);
-        let mut model = self.model;
-        model.set_mode(mode);
-        model.outputs(t, &y)
+        self.model.outputs_in(&mode, t, &y)
     }
 }
 

@@ -31,7 +31,7 @@ impl Var {
     }
 }
 
-/// How the value of one variable is reached. The match in [`slot`] lists
+/// How the value of one variable is reached. The match in [`slot_of`] lists
 /// every variable of the model description without a wildcard, so a
 /// variable added to the XML and not to the code fails the build.
 #[derive(Clone, Copy, Debug)]
@@ -57,7 +57,24 @@ pub enum Slot {
     Time,
 }
 
+/// The slot of a variable (a table lookup: reads go through it per value).
+#[inline]
 pub fn slot(var: Var) -> Slot {
+    SLOTS[var as usize]
+}
+
+/// Every variable's slot, in the table's order, built at compile time.
+static SLOTS: [Slot; VARIABLES.len()] = {
+    let mut slots = [Slot::Time; VARIABLES.len()];
+    let mut i = 0;
+    while i < VARIABLES.len() {
+        slots[i] = slot_of(VARIABLES[i].var);
+        i += 1;
+    }
+    slots
+};
+
+const fn slot_of(var: Var) -> Slot {
     use Slot::*;
     match var {
         Var::dof => Dof,

@@ -31,6 +31,11 @@ pub struct Ratio {
     pub d2i3: f64,
 }
 
+impl Ratio {
+    /// In a dwell the cross stands still.
+    const DWELL: Ratio = Ratio { i3: 0.0, di3: 0.0, d2i3: 0.0 };
+}
+
 /// Angles at one motor angle: what the outputs add.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Angles {
@@ -111,11 +116,43 @@ impl Cross {
     #[inline(always)]
     pub fn ratio(&self, zone: i64, phi1: f64) -> Ratio {
         if !Self::is_engaged(zone) {
-            return Ratio { i3: 0.0, di3: 0.0, d2i3: 0.0 };
+            return Ratio::DWELL;
         }
+        let (sin, cos) = libm::sincos(self.engaged_angle(zone, phi1));
+        self.engaged_ratio(sin, cos)
+    }
+
+    /// Driver and cross angles in `zone` at phi1.
+    pub fn angles(&self, zone: i64, phi1: f64) -> Angles {
+        self.ratio_and_angles(zone, phi1).1
+    }
+
+    /// Ratio and angles together: the outputs need both, and in an
+    /// engagement they share one sine and cosine.
+    #[inline(always)]
+    pub fn ratio_and_angles(&self, zone: i64, phi1: f64) -> (Ratio, Angles) {
+        let theta = self.theta(phi1);
+        let nearest = ((theta + self.roller_pitch / 2.0) / self.roller_pitch).floor();
+        let alpha = theta - nearest * self.roller_pitch;
+        let k = zone.div_euclid(2) as f64;
+        if !Self::is_engaged(zone) {
+            return (Ratio::DWELL, Angles { alpha, beta: k * self.slot_pitch + self.slot_pitch / 2.0 });
+        }
+        let (sin, cos) = libm::sincos(self.engaged_angle(zone, phi1));
+        let beta = k * self.slot_pitch + libm::atan2(sin, self.mu - cos);
+        (self.engaged_ratio(sin, cos), Angles { alpha, beta })
+    }
+
+    /// The driver's angle from the roller of engagement `zone`.
+    #[inline(always)]
+    fn engaged_angle(&self, zone: i64, phi1: f64) -> f64 {
+        self.theta(phi1) - zone.div_euclid(2) as f64 * self.roller_pitch
+    }
+
+    /// The engagement's ratio from the sine and cosine of its driver angle.
+    #[inline(always)]
+    fn engaged_ratio(&self, sin: f64, cos: f64) -> Ratio {
         let mu = self.mu;
-        let local = self.theta(phi1) - zone.div_euclid(2) as f64 * self.roller_pitch;
-        let (sin, cos) = libm::sincos(local);
         let denominator = mu * mu - 2.0 * mu * cos + 1.0;
         let inverse = 1.0 / denominator;
         let scale = mu * (1.0 - mu * mu) * inverse * inverse;
@@ -124,21 +161,6 @@ impl Cross {
             di3: scale * sin,
             d2i3: scale * (cos * denominator - 4.0 * mu * sin * sin) * inverse,
         }
-    }
-
-    /// Driver and cross angles in `zone` at phi1.
-    pub fn angles(&self, zone: i64, phi1: f64) -> Angles {
-        let theta = self.theta(phi1);
-        let nearest = ((theta + self.roller_pitch / 2.0) / self.roller_pitch).floor();
-        let alpha = theta - nearest * self.roller_pitch;
-        let k = zone.div_euclid(2) as f64;
-        let beta = if Self::is_engaged(zone) {
-            let (sin, cos) = libm::sincos(theta - k * self.roller_pitch);
-            k * self.slot_pitch + libm::atan2(sin, self.mu - cos)
-        } else {
-            k * self.slot_pitch + self.slot_pitch / 2.0
-        };
-        Angles { alpha, beta }
     }
 }
 

@@ -41,11 +41,16 @@ impl OneDof {
     // Inlined, so that in `rhs` what only the Jacobian needs drops out.
     #[inline(always)]
     fn terms(&self, t: f64, y: &SVector<f64, 4>) -> Terms {
+        self.terms_in(&self.mode, self.plant.cross.ratio(self.mode.zone, y[PHI]), t, y)
+    }
+
+    /// The terms in `mode`, with the ratio at y already known.
+    #[inline(always)]
+    fn terms_in(&self, mode: &Mode, ratio: Ratio, t: f64, y: &SVector<f64, 4>) -> Terms {
         let plant = &self.plant;
         let p = &plant.params;
-        let (phi, omega, p1, p2) = (y[PHI], y[OMEGA], y[P1], y[P2]);
-        let ratio = plant.cross.ratio(self.mode.zone, phi);
-        let flows = plant.flows(&self.mode, t, p1, p2);
+        let (omega, p1, p2) = (y[OMEGA], y[P1], y[P2]);
+        let flows = plant.flows(mode, t, p1, p2);
         let i_m = p.i_m1 + ratio.i3 * ratio.i3 * plant.i_m2;
         let di_m = 2.0 * plant.i_m2 * ratio.i3 * ratio.di3 * p.i13;
         let v = plant.i_const * ratio.i3 * omega;
@@ -83,11 +88,16 @@ impl OneDof {
     }
 
     pub fn outputs(&self, t: f64, y: &SVector<f64, 4>) -> Outputs {
+        self.outputs_in(&self.mode, t, y)
+    }
+
+    /// The outputs with the drive in `mode` (an integrator's step can end
+    /// past an event the model has already taken).
+    pub fn outputs_in(&self, mode: &Mode, t: f64, y: &SVector<f64, 4>) -> Outputs {
         let plant = &self.plant;
-        let terms = self.terms(t, y);
+        let (ratio, angles) = plant.cross.ratio_and_angles(mode.zone, y[PHI]);
+        let terms = self.terms_in(mode, ratio, t, y);
         let omega = y[OMEGA];
-        let ratio = terms.ratio;
-        let angles = plant.cross.angles(self.mode.zone, y[PHI]);
         // Angular acceleration of the conveyor side in motor coordinates.
         let conveyor_acceleration = ratio.i3 * terms.domega + plant.params.i13 * ratio.di3 * omega * omega;
         Outputs {
@@ -99,7 +109,7 @@ impl OneDof {
             dir: terms.dir,
             m_z: terms.m_z,
             m_torz: plant.i_m2 * conveyor_acceleration + plant.f_f * plant.i_const * terms.sign,
-            ..plant.common_outputs(&self.mode, [y[PHI], omega, y[P1], y[P2]], &ratio, &angles, &terms.flows)
+            ..plant.common_outputs(mode, [y[PHI], omega, y[P1], y[P2]], &ratio, &angles, &terms.flows)
         }
     }
 }

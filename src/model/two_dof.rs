@@ -44,11 +44,16 @@ impl TwoDof {
     // Inlined, so that in `rhs` what only the Jacobian needs drops out.
     #[inline(always)]
     fn terms(&self, t: f64, y: &SVector<f64, 6>) -> Terms {
+        self.terms_in(&self.mode, self.plant.cross.ratio(self.mode.zone, y[PHI]), t, y)
+    }
+
+    /// The terms in `mode`, with the ratio at y already known.
+    #[inline(always)]
+    fn terms_in(&self, mode: &Mode, ratio: Ratio, t: f64, y: &SVector<f64, 6>) -> Terms {
         let plant = &self.plant;
         let p = &plant.params;
-        let (phi, omega, twist, twist_rate, p1, p2) = (y[PHI], y[OMEGA], y[TWIST], y[TWIST_RATE], y[P1], y[P2]);
-        let ratio = plant.cross.ratio(self.mode.zone, phi);
-        let flows = plant.flows(&self.mode, t, p1, p2);
+        let (omega, twist, twist_rate, p1, p2) = (y[OMEGA], y[TWIST], y[TWIST_RATE], y[P1], y[P2]);
+        let flows = plant.flows(mode, t, p1, p2);
         let i_1 = p.i_m1 + ratio.i3 * ratio.i3 * p.i_a;
         let di_1 = 2.0 * p.i_a * ratio.i3 * ratio.di3 * p.i13;
         let m_torz = p.k_t * twist + p.b_t * twist_rate;
@@ -88,9 +93,15 @@ impl TwoDof {
     }
 
     pub fn outputs(&self, t: f64, y: &SVector<f64, 6>) -> Outputs {
+        self.outputs_in(&self.mode, t, y)
+    }
+
+    /// The outputs with the drive in `mode` (an integrator's step can end
+    /// past an event the model has already taken).
+    pub fn outputs_in(&self, mode: &Mode, t: f64, y: &SVector<f64, 6>) -> Outputs {
         let plant = &self.plant;
-        let terms = self.terms(t, y);
-        let angles = plant.cross.angles(self.mode.zone, y[PHI]);
+        let (ratio, angles) = plant.cross.ratio_and_angles(mode.zone, y[PHI]);
+        let terms = self.terms_in(mode, ratio, t, y);
         let cross_side = (angles.beta - plant.cross.beta_at_zero()) / plant.params.i13;
         Outputs {
             x_conv: plant.i_const * (cross_side - y[TWIST]),
@@ -101,7 +112,7 @@ impl TwoDof {
             dir: terms.dir,
             m_z: terms.m_z,
             m_torz: terms.m_torz,
-            ..plant.common_outputs(&self.mode, [y[PHI], y[OMEGA], y[P1], y[P2]], &terms.ratio, &angles, &terms.flows)
+            ..plant.common_outputs(mode, [y[PHI], y[OMEGA], y[P1], y[P2]], &terms.ratio, &angles, &terms.flows)
         }
     }
 }
