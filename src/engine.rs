@@ -113,18 +113,18 @@ impl Conveyor {
         Ok(plant)
     }
 
-    /// Outputs at the current time (at the start state before initialization).
-    fn outputs(&self) -> Result<Outputs, String> {
-        if let Some(e) = &self.exchange {
-            return Ok(e.hybrid.outputs(e.t, &e.x));
-        }
-        match &self.simulation {
-            Some(simulation) => Ok(simulation.outputs()),
-            None => {
+    /// Fills the cache with the outputs at the current time (at the start
+    /// state before initialization).
+    fn cache_outputs(&mut self) -> Result<(), String> {
+        self.cached_outputs = Some(match (&self.exchange, &self.simulation) {
+            (Some(e), _) => e.hybrid.outputs(e.t, &e.x),
+            (None, Some(simulation)) => simulation.outputs(),
+            (None, None) => {
                 let plant = self.plant()?;
-                Ok(Simulation::with_inputs(plant, self.start_time, self.tolerance, self.inputs).outputs())
+                Simulation::with_inputs(plant, self.start_time, self.tolerance, self.inputs).outputs()
             }
-        }
+        });
+        Ok(())
     }
 
     /// States and derivatives at the current time (the start state before
@@ -171,9 +171,8 @@ impl Conveyor {
             if matches!(slot, Slot::RealOutput(_) | Slot::BooleanOutput(_) | Slot::IntegerOutput(_))
                 && self.cached_outputs.is_none()
             {
-                match self.outputs() {
-                    Ok(o) => self.cached_outputs = Some(o),
-                    Err(reason) => return Err(GetError::Failed(cannot_compute(var, &reason))),
+                if let Err(reason) = self.cache_outputs() {
+                    return Err(GetError::Failed(cannot_compute(var, &reason)));
                 }
             }
             *value = read(slot, self, self.cached_outputs.as_ref(), states.as_ref());
