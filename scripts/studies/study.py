@@ -267,24 +267,32 @@ MIN_BATCH = {"native": 64, "python": 4}
 
 
 def default_batch_sizes(n_runs: int, n_workers: int, runner: str = "native") -> list[int]:
-    """Runs per task, in the order submitted. One worker: about four tasks (room
-    for a lost one), at most MAX_BATCH runs each. Several (guided
+    """Runs per task, in the order submitted; n_workers: the tasks that run at
+    once (the cluster's threads). One worker: about four tasks (room for a
+    lost one), at most MAX_BATCH runs each. Several (guided
     self-scheduling): each task a worker's share of the runs still to be
     given out, at most MAX_BATCH, at least MIN_BATCH (or the one-worker size,
     if smaller); the shares halve towards the end, so a worker that took a
     large task meets the others' run of small ones, in about as many tasks as
     equal sizes would take (each costs about 10 ms of CPU in the client and
-    the worker)."""
+    the worker). Dask holds tasks back until a worker is free only for a
+    group of more than twice the cluster's threads; fewer it places at once,
+    by count (512 runs on two workers as 256, 128, 64, 64: one worker got
+    320 runs, the other 192), so the smallest size halves until there are
+    that many (and they go to Dask in one call, see _run_on)."""
     even = max(1, min(MAX_BATCH[runner], math.ceil(n_runs / (4 * max(1, n_workers)))))
     if n_workers <= 1:
         return [even] * (n_runs // even) + [n_runs % even] * (n_runs % even > 0)
     smallest = min(MIN_BATCH[runner], even)
-    sizes, left = [], n_runs
-    while left > 0:
-        size = min(left, max(smallest, min(MAX_BATCH[runner], math.ceil(left / n_workers))))
-        sizes.append(size)
-        left -= size
-    return sizes
+    while True:
+        sizes, left = [], n_runs
+        while left > 0:
+            size = min(left, max(smallest, min(MAX_BATCH[runner], math.ceil(left / n_workers))))
+            sizes.append(size)
+            left -= size
+        if len(sizes) > 2 * n_workers or smallest == 1:
+            return sizes
+        smallest //= 2
 
 
 def batch_task(runner: str, fmu_data: bytes, runner_data: bytes | None):
@@ -374,7 +382,9 @@ def _run_on(client, study, fmu, schema, parts, todo, batch_size, progress, n_don
             runner, binary):
     from dask.distributed import as_completed
 
-    n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+    # Tasks that run at once: the cluster's threads.
+    workers = client.scheduler_info().get("workers", {}).values()
+    n_workers = max(1, sum(w.get("nthreads", 1) for w in workers))
     if batch_size:
         batches = [todo[i:i + batch_size] for i in range(0, len(todo), batch_size)]
     else:
@@ -385,11 +395,14 @@ def _run_on(client, study, fmu, schema, parts, todo, batch_size, progress, n_don
     exe = client.scatter(binary, broadcast=True, hash=False) if binary is not None else None
     task, args = batch_task(runner, data, exe)
     tag = uuid.uuid4().hex[:8]
-    futures = [
-        client.submit(_run_batch_of, task, *args, Runs([(i, study.runs[i]) for i in batch]),
-                      study.scenario, key=f"study-batch-{tag}-{k}", retries=2, pure=False)
-        for k, batch in enumerate(batches)
-    ]
+    # One graph: Dask queues a group of tasks until a worker is free only
+    # when it sees the whole group at once; tasks submitted one by one are
+    # each placed ahead on a worker while the group is still small.
+    n = len(batches)
+    futures = client.map(_run_batch_of, [task] * n, *([a] * n for a in args),
+                         [Runs([(i, study.runs[i]) for i in batch]) for batch in batches],
+                         [study.scenario] * n, key=[f"study-batch-{tag}-{k}" for k in range(n)],
+                         retries=2, pure=False)
     bar = Progress(len(study.runs), n_done, enabled=progress)
     written = 0
     for future in as_completed(futures):

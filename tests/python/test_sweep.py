@@ -101,6 +101,15 @@ def test_default_tasks_cover_every_run_once_and_shrink_towards_the_end(n_runs, w
         # workers end within a short task of each other.
         assert all(s <= max(MIN_BATCH[runner], math.ceil(n_runs / (4 * workers)))
                    for s in sizes[-workers:]), sizes
+        # Enough tasks for Dask to queue them until a worker is free.
+        if n_runs >= 4 * workers:
+            assert len(sizes) > 2 * workers, sizes
+        # Handed out in order to whichever worker is free first, with a task's
+        # time its size, the workers end within the last task of each other.
+        ends = [0] * workers
+        for size in sizes:
+            ends[ends.index(min(ends))] += size
+        assert max(ends) - min(ends) <= max(sizes[-workers:]), (sizes, ends)
 
 
 def test_default_tasks_on_two_workers_equal_serial_runs(client, fmu, tmp_path):
@@ -110,6 +119,21 @@ def test_default_tasks_on_two_workers_equal_serial_runs(client, fmu, tmp_path):
     assert_rows_equal_serial(table, study, fmu)
     assert len(list((tmp_path / "parts").glob(PART_GLOB))) == len(
         default_batch_sizes(len(study.runs), 2))
+
+
+def test_no_worker_holds_a_task_ahead_of_another(client, fmu, tmp_path):
+    # 40 runs of about 7 ms on two workers: tasks of 20, 10, 5, 3 and 2 runs.
+    # Each goes to a worker only when it is free, also the first ones.
+    study = study_of(fmu, grid=["f=0.05:0.75:20", LOAD_AXIS], scenario=scenario_dict("paper", step=1e-4))
+    assert len(default_batch_sizes(len(study.runs), 2)) > 4
+    held = []
+
+    def probe(client, n_done):
+        held.append(client.run_on_scheduler(
+            lambda dask_scheduler: [len(w.processing) for w in dask_scheduler.workers.values()]))
+
+    run_study(study, fmu, tmp_path, client=client, progress=False, on_part=probe)
+    assert held and all(max(counts) <= 1 for counts in held), held
 
 
 def test_the_local_cluster_runs_quiet(client):
