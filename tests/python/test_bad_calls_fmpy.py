@@ -7,32 +7,9 @@ from ctypes import byref
 
 import pytest
 from fmpy import extract, read_model_description
-from fmpy.fmi1 import FMICallException, printLogMessage
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.logging import addLoggerProxy
-
-# fmpy formats FMI 2.0 log messages in a native proxy that forwards them to
-# the Python logger registered last, for every instance: a simulate_fmu call
-# with its own logger (another test module's) takes fmpy's printing away.
-# These tests read the printed lines, so each test registers fmpy's printer
-# again, before and after (a test's own logger may be gone after it). The
-# proxy keeps the function's address: the ctypes object lives with the module.
-_PRINT = fmi2CallbackLoggerTYPE(printLogMessage)
-
-
-def register_printing_logger():
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = _PRINT
-    callbacks.allocateMemory = defaultCallbacks.allocateMemory
-    callbacks.freeMemory = defaultCallbacks.freeMemory
-    addLoggerProxy(byref(callbacks))
-
-
-@pytest.fixture(autouse=True)
-def printing_logger():
-    register_printing_logger()
-    yield
-    register_printing_logger()
 
 
 @pytest.fixture(scope="module")
