@@ -60,6 +60,8 @@ echo "== Model Exchange in fmusim's CVODE loop (tests/importers/cvode_me) agains
 # machine into the importers' cache (cold: 2-5 minutes on 2 cores; the run: about 1 s).
 importers_dir=${XDG_CACHE_HOME:-$HOME/.cache}/shell-conveyor-importers
 cargo build --release --locked --quiet -p cvode-me --target-dir "$importers_dir"
+# Linted where SUNDIALS is built (the same profile reuses its build).
+cargo clippy --release --locked -q -p cvode-me -p cvode-bench --all-targets --target-dir "$importers_dir" -- -D warnings
 "$importers_dir/release/cvode-me" target/release/libshell_conveyor.so modelDescription/modelDescription.xml scripts/ssp
 
 echo "== Second importers: fmi-sim and fmi-rs against fmpy"
