@@ -10,6 +10,9 @@ fn main() {
     std::fs::write(out.join("variables.rs"), table).expect("write the variable table");
     let fmi3 = out.join("fmi3");
     std::fs::create_dir_all(&fmi3).expect("create the FMI 3.0 folder");
-    std::fs::write(fmi3.join("modelDescription.xml"), fmu_shell::build::fmi3_co_simulation(&text, "valve_controller"))
-        .expect("write the FMI 3.0 model description");
+    std::fs::write(
+        fmi3.join("modelDescription.xml"),
+        fmu_shell::build::fmi3_description(&text, "valve_controller", false),
+    )
+    .expect("write the FMI 3.0 model description");
 }

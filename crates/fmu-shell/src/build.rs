@@ -2,7 +2,8 @@
 //! description, the one declaration of the model's variables, checks it
 //! (value references 0..n in order, a type and a unit for every Real, the
 //! shell's log categories first, the crate's version) and writes the
-//! variable table with one constant per value reference.
+//! variable table with one constant per value reference, and the model's
+//! FMI 3.0 model description generated from it.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -148,36 +149,42 @@ pub fn section(text: &str, tag: &str) -> String {
 /// A ScalarVariable's attributes, its type element's name and attributes.
 type Declared = (BTreeMap<String, String>, String, BTreeMap<String, String>);
 
-/// The FMI 3.0 model description of a Co-Simulation model (a sampled
-/// [`crate::Model`], without Event Mode) from its FMI 2.0 one `text`: the
-/// same variables with FMI 3.0's types, units, log categories and default
-/// experiment as written there; `tool` is the generationTool.
-pub fn fmi3_co_simulation(text: &str, tool: &str) -> String {
+/// The FMI 3.0 model description of a model from its FMI 2.0 one `text`:
+/// the same variables with FMI 3.0's types, a derivative and the
+/// ModelStructure by value reference, the event indicators of the vendor
+/// annotation `EventIndicators` as ModelStructure/EventIndicator, both
+/// interfaces the FMI 2.0 one declares with its capabilities, and its
+/// units, log categories and default experiment as written there. `tool`
+/// is the generationTool; `event_mode`: the engine's FMI 3.0 Co-Simulation
+/// has Event Mode and returns early from doStep at events (an
+/// [`crate::ExchangeEngine`] under `export_fmi3!(E, model_exchange)`).
+pub fn fmi3_description(text: &str, tool: &str, event_mode: bool) -> String {
     let mut root = BTreeMap::new();
+    let mut model_exchange: Option<BTreeMap<String, String>> = None;
     let mut co_simulation = BTreeMap::new();
     let mut variables: Vec<Declared> = Vec::new();
     let mut current: Option<BTreeMap<String, String>> = None;
-    let mut section_name = String::new();
+    let mut element = "";
     let mut unknowns: Vec<(&'static str, usize, Option<String>)> = Vec::new();
+    let mut event_indicators: Vec<String> = Vec::new();
     walk(text, |item| match item {
         Item::Element { name, attrs, .. } => match name {
             "fmiModelDescription" => root = attrs,
+            "ModelExchange" => model_exchange = Some(attrs),
             "CoSimulation" => co_simulation = attrs,
             "ScalarVariable" => current = Some(attrs),
             "Real" | "Integer" | "Boolean" => {
                 let variable = current.take().expect("a type element outside a ScalarVariable");
                 variables.push((variable, name.to_owned(), attrs));
             }
-            "Outputs" | "InitialUnknowns" | "Derivatives" => section_name = name.to_owned(),
+            "Outputs" => element = "Output",
+            "Derivatives" => element = "ContinuousStateDerivative",
+            "InitialUnknowns" => element = "InitialUnknown",
             "Unknown" => {
-                let element = match section_name.as_str() {
-                    "Outputs" => "Output",
-                    "InitialUnknowns" => "InitialUnknown",
-                    other => panic!("{other}: a Co-Simulation model without Model Exchange has none"),
-                };
                 let index = attrs["index"].parse().expect("index");
                 unknowns.push((element, index, attrs.get("dependencies").cloned()));
             }
+            "EventIndicator" => event_indicators.push(attrs["valueReference"].clone()),
             _ => {}
         },
         Item::End(_) => {}
@@ -203,14 +210,34 @@ pub fn fmi3_co_simulation(text: &str, tool: &str) -> String {
         }
     }
     writeln!(w, r#" generationTool="{tool}" variableNamingConvention="flat">"#).unwrap();
-    let flag = |key: &str| get(&co_simulation, key).unwrap_or_else(|| "false".into());
+    let flag = |attrs: &BTreeMap<String, String>, key: &str| get(attrs, key).unwrap_or_else(|| "false".into());
+    // The attributes both interfaces share, FMI 3.0's spelling first.
+    let common = |w: &mut String, attrs: &BTreeMap<String, String>| {
+        let id = get(attrs, "modelIdentifier").expect("modelIdentifier missing");
+        write!(w, r#"modelIdentifier="{id}""#).unwrap();
+        for (fmi3, fmi2) in [
+            ("needsExecutionTool", "needsExecutionTool"),
+            ("canBeInstantiatedOnlyOncePerProcess", "canBeInstantiatedOnlyOncePerProcess"),
+            ("canGetAndSetFMUState", "canGetAndSetFMUstate"),
+            ("canSerializeFMUState", "canSerializeFMUstate"),
+            ("providesDirectionalDerivative", "providesDirectionalDerivative"),
+        ] {
+            write!(w, r#" {fmi3}="{}""#, flag(attrs, fmi2)).unwrap();
+        }
+    };
+    if let Some(me) = &model_exchange {
+        write!(w, "  <ModelExchange ").unwrap();
+        common(w, me);
+        let needs_step = flag(me, "completedIntegratorStepNotNeeded") != "true";
+        writeln!(w, r#" needsCompletedIntegratorStep="{needs_step}"/>"#).unwrap();
+    }
+    write!(w, "  <CoSimulation ").unwrap();
+    common(w, &co_simulation);
     writeln!(
         w,
-        r#"  <CoSimulation modelIdentifier="{}" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="{}" canSerializeFMUState="{}" providesDirectionalDerivative="false" canHandleVariableCommunicationStepSize="{}" maxOutputDerivativeOrder="0" hasEventMode="false" mightReturnEarlyFromDoStep="false" canReturnEarlyAfterIntermediateUpdate="false" providesIntermediateUpdate="false"/>"#,
-        get(&co_simulation, "modelIdentifier").expect("modelIdentifier missing"),
-        flag("canGetAndSetFMUstate"),
-        flag("canSerializeFMUstate"),
-        flag("canHandleVariableCommunicationStepSize"),
+        r#" canHandleVariableCommunicationStepSize="{}" maxOutputDerivativeOrder="{}" hasEventMode="{event_mode}" mightReturnEarlyFromDoStep="{event_mode}" canReturnEarlyAfterIntermediateUpdate="false" providesIntermediateUpdate="false"/>"#,
+        flag(&co_simulation, "canHandleVariableCommunicationStepSize"),
+        get(&co_simulation, "maxOutputDerivativeOrder").unwrap_or_else(|| "0".into()),
     )
     .unwrap();
     for tag in ["UnitDefinitions", "LogCategories", "DefaultExperiment"] {
@@ -229,10 +256,13 @@ pub fn fmi3_co_simulation(text: &str, tool: &str) -> String {
                 write!(w, r#" {key}="{value}""#).unwrap();
             }
         }
-        for key in ["unit", "displayUnit", "min", "max", "start"] {
+        for key in ["unit", "displayUnit", "min", "max", "reinit", "start"] {
             if let Some(value) = get(attrs, key) {
                 write!(w, r#" {key}="{value}""#).unwrap();
             }
+        }
+        if let Some(state) = attrs.get("derivative") {
+            write!(w, r#" derivative="{}""#, vr_of(state.parse().expect("derivative is an index"))).unwrap();
         }
         writeln!(w, "/>").unwrap();
     }
@@ -246,6 +276,9 @@ pub fn fmi3_co_simulation(text: &str, tool: &str) -> String {
             write!(w, r#" dependencies="{}""#, vrs.join(" ")).unwrap();
         }
         writeln!(w, "/>").unwrap();
+    }
+    for vr in &event_indicators {
+        writeln!(w, r#"    <EventIndicator valueReference="{vr}"/>"#).unwrap();
     }
     writeln!(w, "  </ModelStructure>").unwrap();
     writeln!(w, "</fmiModelDescription>").unwrap();
