@@ -122,6 +122,23 @@ def _log(env, instance, status, category, message) -> None:
 # every Runner logs through this one, which finds the Runner by the
 # component environment its instances were given.
 _LOGGER = fmi2CallbackLoggerTYPE(_log)
+
+
+def point_fmpy_logging_at(logger) -> None:
+    """fmpy formats FMI 2.0 log messages (variadic in C) in a native proxy
+    with one slot per process: every instance's messages go to the logger
+    registered last, and any later fmpy user (simulate_fmu with a logger of
+    its own, another module's callbacks) takes the slot. This points it at
+    `logger` (a ctypes logger the caller keeps alive)."""
+    cb = fmi2CallbackFunctions()
+    cb.logger = logger
+    cb.allocateMemory = defaultCallbacks.allocateMemory
+    cb.freeMemory = defaultCallbacks.freeMemory
+    try:
+        from fmpy.logging import addLoggerProxy
+        addLoggerProxy(byref(cb))
+    except Exception:  # pragma: no cover - the FMU's messages carry no % arguments
+        pass
 _logging_runners: "weakref.WeakValueDictionary[int, Runner]" = weakref.WeakValueDictionary()
 _runner_keys = itertools.count(1)
 
@@ -168,11 +185,7 @@ class Runner:
         cb.componentEnvironment = key
         cb.allocateMemory = defaultCallbacks.allocateMemory
         cb.freeMemory = defaultCallbacks.freeMemory
-        try:  # fmpy formats the variadic message through a C proxy
-            from fmpy.logging import addLoggerProxy
-            addLoggerProxy(byref(cb))
-        except Exception:  # pragma: no cover - the FMU's messages carry no % arguments
-            pass
+        point_fmpy_logging_at(_LOGGER)
         return cb
 
     def _new_slave(self) -> None:
@@ -232,6 +245,8 @@ class Runner:
 
     def _start(self, values: dict, tolerance: float | None) -> None:
         """Instantiate (first run) or reset, then set the values and initialize."""
+        # The FMU's messages of this run reach this runner, whoever used fmpy since.
+        point_fmpy_logging_at(_LOGGER)
         if not self.instantiated:
             self._instantiate()
         else:

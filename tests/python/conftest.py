@@ -5,40 +5,30 @@ missing FMU is a failure, not a skip: these tests exist to check it.
 """
 
 import sys
-from ctypes import byref
 from pathlib import Path
 
 import pytest
 from fmpy.fmi1 import printLogMessage
-from fmpy.fmi2 import defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
-from fmpy.logging import addLoggerProxy
+from fmpy.fmi2 import fmi2CallbackLoggerTYPE
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
 
 import conveyor_cases as cc  # noqa: E402
+from studies.runner import point_fmpy_logging_at  # noqa: E402
 
-# fmpy formats FMI 2.0 log messages in a native proxy with one global slot:
-# every instance's messages, also those of fmpy's default callbacks, go to
-# the Python logger registered last (a test's own, or simulate_fmu's with
-# logger=...), which may print nothing or no longer exist. Around each test
-# the slot points at fmpy's printer again. The proxy keeps the function's
-# address, so the ctypes object lives as long as the process.
+# fmpy's native logging proxy sends every FMI 2.0 message, also those of its
+# default callbacks, to the Python logger registered last (a test's own, or
+# simulate_fmu's with logger=...), which may print nothing or no longer
+# exist. Around each test it points at fmpy's printer again; the proxy keeps
+# the function's address, so the ctypes object lives as long as the process.
 _PRINT = fmi2CallbackLoggerTYPE(printLogMessage)
-
-
-def point_fmpy_logging_at_its_printer():
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = _PRINT
-    callbacks.allocateMemory = defaultCallbacks.allocateMemory
-    callbacks.freeMemory = defaultCallbacks.freeMemory
-    addLoggerProxy(byref(callbacks))
 
 
 @pytest.fixture(autouse=True)
 def fmpy_prints_log_messages():
-    point_fmpy_logging_at_its_printer()
+    point_fmpy_logging_at(_PRINT)
     yield
-    point_fmpy_logging_at_its_printer()
+    point_fmpy_logging_at(_PRINT)
 
 
 @pytest.fixture(scope="session")
