@@ -61,7 +61,6 @@ import math
 import shutil
 import sys
 import time as _time
-from ctypes import byref
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -169,17 +168,15 @@ class ConveyorSlave(_Slave):
         """instantiate, set parameters, setupExperiment, initialise."""
         s = self.slave
         if self.log_events:
+            # Called directly, not through fmpy's native proxy, whose one slot
+            # per process the last instance (or simulate_fmu) would take. The
+            # message is the FMU's format: its text with every '%' doubled.
             def logger(env, instance, status, category, message):
-                self.log.append(message.decode("utf-8", "replace"))
+                self.log.append(message.decode("utf-8", "replace").replace("%%", "%"))
             cb = fmi2CallbackFunctions()
             cb.logger = fmi2CallbackLoggerTYPE(logger)
             cb.allocateMemory = defaultCallbacks.allocateMemory
             cb.freeMemory = defaultCallbacks.freeMemory
-            try:  # fmpy formats the variadic message through a C proxy
-                from fmpy.logging import addLoggerProxy
-                addLoggerProxy(byref(cb))
-            except Exception:  # pragma: no cover - the messages have no % arguments
-                pass
             self._callbacks = cb  # keep alive as long as the instance
             s.instantiate(callbacks=cb, loggingOn=False)
             # This FMU starts with every category flagged on and

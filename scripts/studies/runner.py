@@ -19,7 +19,7 @@ import shutil
 import tempfile
 import time
 import weakref
-from ctypes import byref, c_double, c_int, c_size_t, c_void_p
+from ctypes import c_double, c_int, c_size_t, c_void_p
 
 import numpy as np
 from fmpy import extract, read_model_description
@@ -115,30 +115,21 @@ def passes_missing(done: int, scenario: dict) -> RunFailed:
 def _log(env, instance, status, category, message) -> None:
     runner = _logging_runners.get(env or 0)
     if runner is not None:
-        runner.messages.append((int(status), message.decode("utf-8", "replace")))
+        runner.messages.append((int(status), fmu_message(message)))
 
 
-# fmpy's logger proxy keeps one logger per process (the last one given), so
-# every Runner logs through this one, which finds the Runner by the
-# component environment its instances were given.
+def fmu_message(message: bytes) -> str:
+    """The text of a message the FMU logged: its format, whose only conversion is
+    '%%' (the FMU doubles every '%'), read as printf reads it."""
+    return message.decode("utf-8", "replace").replace("%%", "%")
+
+
+# Every Runner's instances call this logger directly, which finds the Runner
+# by the component environment they were given. Not through fmpy's native
+# proxy: it has one slot per process, and whoever registers a logger last
+# (simulate_fmu with a logger of its own, a test's fixture) gets every
+# proxied instance's messages.
 _LOGGER = fmi2CallbackLoggerTYPE(_log)
-
-
-def point_fmpy_logging_at(logger) -> None:
-    """fmpy formats FMI 2.0 log messages (variadic in C) in a native proxy
-    with one slot per process: every instance's messages go to the logger
-    registered last, and any later fmpy user (simulate_fmu with a logger of
-    its own, another module's callbacks) takes the slot. This points it at
-    `logger` (a ctypes logger the caller keeps alive)."""
-    cb = fmi2CallbackFunctions()
-    cb.logger = logger
-    cb.allocateMemory = defaultCallbacks.allocateMemory
-    cb.freeMemory = defaultCallbacks.freeMemory
-    try:
-        from fmpy.logging import addLoggerProxy
-        addLoggerProxy(byref(cb))
-    except Exception:  # pragma: no cover - the FMU's messages carry no % arguments
-        pass
 _logging_runners: "weakref.WeakValueDictionary[int, Runner]" = weakref.WeakValueDictionary()
 _runner_keys = itertools.count(1)
 
@@ -185,7 +176,6 @@ class Runner:
         cb.componentEnvironment = key
         cb.allocateMemory = defaultCallbacks.allocateMemory
         cb.freeMemory = defaultCallbacks.freeMemory
-        point_fmpy_logging_at(_LOGGER)
         return cb
 
     def _new_slave(self) -> None:
@@ -245,8 +235,6 @@ class Runner:
 
     def _start(self, values: dict, tolerance: float | None) -> None:
         """Instantiate (first run) or reset, then set the values and initialize."""
-        # The FMU's messages of this run reach this runner, whoever used fmpy since.
-        point_fmpy_logging_at(_LOGGER)
         if not self.instantiated:
             self._instantiate()
         else:

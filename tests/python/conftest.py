@@ -5,16 +5,17 @@ missing FMU is a failure, not a skip: these tests exist to check it.
 """
 
 import sys
+from ctypes import byref
 from pathlib import Path
 
 import pytest
 from fmpy.fmi1 import printLogMessage
-from fmpy.fmi2 import fmi2CallbackLoggerTYPE
+from fmpy.fmi2 import defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.logging import addLoggerProxy
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
 
 import conveyor_cases as cc  # noqa: E402
-from studies.runner import point_fmpy_logging_at  # noqa: E402
 
 # fmpy's native logging proxy sends every FMI 2.0 message, also those of its
 # default callbacks, to the Python logger registered last (a test's own, or
@@ -22,6 +23,15 @@ from studies.runner import point_fmpy_logging_at  # noqa: E402
 # exist. Around each test it points at fmpy's printer again; the proxy keeps
 # the function's address, so the ctypes object lives as long as the process.
 _PRINT = fmi2CallbackLoggerTYPE(printLogMessage)
+
+
+def point_fmpy_logging_at(logger) -> None:
+    """Points fmpy's proxy at `logger` (fmpy has no call that only does that)."""
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = logger
+    callbacks.allocateMemory = defaultCallbacks.allocateMemory
+    callbacks.freeMemory = defaultCallbacks.freeMemory
+    addLoggerProxy(byref(callbacks))
 
 
 @pytest.fixture(autouse=True)

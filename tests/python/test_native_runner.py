@@ -105,6 +105,33 @@ def test_failing_runs_give_the_same_message(fmu, scenario, grid, fixed, words):
     assert all(math.isnan(r[m]) for r in failed for m in METRICS)
 
 
+def test_the_python_runner_keeps_the_fmus_messages_when_another_logger_takes_fmpys_proxy(
+        fmu, fmu_path):
+    from fmpy import simulate_fmu
+
+    from studies.runner import run_batch
+    run = [(0, {"F_N": math.nan, "dof": 1})]
+    scenario = scenario_dict("paper", stop_time=0.1)
+    assert "is not finite" in run_batch(fmu.data, run, scenario)["rows"][0]["error"]
+    # Another fmpy user in the process registers a logger of its own, which
+    # takes the slot of fmpy's native proxy.
+    elsewhere = []
+    with pytest.raises(Exception, match="fmi2SetReal"):
+        simulate_fmu(fmu_path, stop_time=0.01, start_values={"V_G": math.inf},
+                     logger=lambda *message: elsewhere.append(message))
+    assert elsewhere, "the other user's logger did not get its own instance's messages"
+    seen = len(elsewhere)
+    # The same kept runner and instance, reset.
+    assert "is not finite" in run_batch(fmu.data, run, scenario)["rows"][0]["error"]
+    assert len(elsewhere) == seen
+
+
+def test_the_python_runner_reads_the_fmus_messages_as_printf_would():
+    from studies.runner import fmu_message
+    # The FMU doubles every '%' of its text, which is the format.
+    assert fmu_message(b"valve opening 50%% of 100%%") == "valve opening 50% of 100%"
+
+
 def test_a_runner_process_that_dies_loses_no_row(fmu, tmp_path):
     # A stand-in that passes one run's line of the real runner through, then dies
     # by a signal: every second run is recorded as failed, the others go on.
