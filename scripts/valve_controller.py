@@ -72,6 +72,7 @@ from fmpy.fmi3 import FMU3Slave
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import conveyor_cases as cc  # noqa: E402  (load-case table, model documentation §5)
+from studies.runner import fmu_message  # noqa: E402
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_FMU = REPO_ROOT / "dist" / "ShellConveyor.fmu"
@@ -169,10 +170,9 @@ class ConveyorSlave(_Slave):
         s = self.slave
         if self.log_events:
             # Called directly, not through fmpy's native proxy, whose one slot
-            # per process the last instance (or simulate_fmu) would take. The
-            # message is the FMU's format: its text with every '%' doubled.
+            # per process the last instance (or simulate_fmu) would take.
             def logger(env, instance, status, category, message):
-                self.log.append(message.decode("utf-8", "replace").replace("%%", "%"))
+                self.log.append(fmu_message(message))
             cb = fmi2CallbackFunctions()
             cb.logger = fmi2CallbackLoggerTYPE(logger)
             cb.allocateMemory = defaultCallbacks.allocateMemory

@@ -127,9 +127,17 @@ def test_the_python_runner_keeps_the_fmus_messages_when_another_logger_takes_fmp
 
 
 def test_the_python_runner_reads_the_fmus_messages_as_printf_would():
+    import ctypes
+    import ctypes.util
+
     from studies.runner import fmu_message
     # The FMU doubles every '%' of its text, which is the format.
-    assert fmu_message(b"valve opening 50%% of 100%%") == "valve opening 50% of 100%"
+    fmt = b"valve opening 50%% of 100%%, %%%%"
+    assert fmu_message(fmt) == "valve opening 50% of 100%, %%"
+    libc = ctypes.CDLL(ctypes.util.find_library("c"))
+    printed = ctypes.create_string_buffer(256)
+    libc.snprintf(printed, len(printed), fmt)
+    assert fmu_message(fmt) == printed.value.decode()
 
 
 def test_a_runner_process_that_dies_loses_no_row(fmu, tmp_path):
